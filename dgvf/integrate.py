@@ -1,0 +1,146 @@
+"""Error-controlled integrators for the closed loop, chosen by the robot model.
+
+The field is stiff: the path error decays at about k (1 + |f'|^2 + |g'|^2) (scenario 2: |f'| = 30,
+so ~900 k; explicit Euler would need dt below ~2 ms), and far from the path it turns w at
+|k phi f'| (40 m off a radius-30 circle: ~1200 rad/s).
+
+Single integrators: exact transport + implicit relaxation (``split_step``). On the path the field
+is the feed-forward, whose flow is known exactly (dgvf.models.Dynamics.transport), so each step is
+split (Strang, second order):
+
+    transport(h/2)   w += w*' h/2, x += f(w1 + w1*' h/2) - f(w1) + g(...) - g(...): phi unchanged
+    relax(h)         the rest (-K phi, the w corrections, the coordination), zero on the path,
+                     by the Rosenbrock W-method ROS2 at the midpoint time
+    transport(h/2)
+
+ROS2 (Verwer, Spee, Blom, Hundsdorfer, SIAM J. Sci. Comput. 20, 1999) is second order for *any*
+matrix W and L-stable when W is the Jacobian; the model supplies a structured W with a
+closed-form solve:
+
+    (I - gamma h W) k1 = F(y),  (I - gamma h W) k2 = F(y + h k1) - 2 k1,
+    y+ = y + 3/2 h k1 + 1/2 h k2,  gamma = 1 + 1/sqrt(2),
+
+with the local error estimate h/2 (k1 + k2) of its embedded first-order solution. On the path
+nothing is left to integrate, so steps grow to the maximum while the error stays at rounding.
+
+Unicycles: the physical motion itself must be resolved (at 56 m/s on a radius-28 orbit), where
+a second-order method with a first-order estimate takes needlessly small steps, while the
+stiffness only caps an explicit step at a few ms. So fleets with unicycles use the explicit
+Dormand-Prince 5(4) pair (``dopri_step``), whose fourth-order estimate matches the motion.
+
+States are tuples of components (floats or arrays), as everywhere in the core.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+def split_step(t: float, y: tuple, h: float, transport: Callable, rates: Callable, solver: Callable):
+    """transport(h/2), ROS2 relaxation(h), transport(h/2): returns (y+, error estimate, y_mid, aux).
+
+    ``transport(t, y, dt)`` is the exact feed-forward flow; ``rates(t, y) -> (F, aux)`` the
+    relaxation part; ``solver(y, aux, a)`` returns r -> (I - a W)^{-1} r with W built at y.
+    """
+    y = transport(t, y, 0.5 * h)
+    tm = t + 0.5 * h
+    F0, aux = rates(tm, y)
+    solve = solver(y, aux, GAMMA * h)
+    k1 = solve(F0)
+    y1 = tuple(yi + h * ki for yi, ki in zip(y, k1, strict=True))
+    F1, _ = rates(tm, y1)
+    k2 = solve(tuple(fi - 2.0 * ki for fi, ki in zip(F1, k1, strict=True)))
+    yb = tuple(yi + 1.5 * h * a + 0.5 * h * b for yi, a, b in zip(y, k1, k2, strict=True))
+    est = tuple(0.5 * h * (a + b) for a, b in zip(k1, k2, strict=True))
+    return transport(tm, yb, 0.5 * h), est, y, aux
+
+
+# Dormand & Prince (1980) 5(4): nodes, stages, 5th-order weights, and (5th - 4th) error weights.
+_DP_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
+_DP_A = ((),
+         (1 / 5,),
+         (3 / 40, 9 / 40),
+         (44 / 45, -56 / 15, 32 / 9),
+         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656))
+_DP_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
+_DP_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+
+
+def dopri_step(t: float, y: tuple, h: float, rates: Callable):
+    """One Dormand-Prince 5(4) step: returns (y+, error estimate, y, aux of the first stage)."""
+    ks = []
+    aux0 = None
+    for c, row in zip(_DP_C, _DP_A, strict=True):
+        yi = y
+        if row:
+            yi = tuple(yj + h * sum(a * k[j] for a, k in zip(row, ks)) for j, yj in enumerate(y))
+        F, aux = rates(t + c * h, yi)
+        if aux0 is None:
+            aux0 = aux
+        ks.append(F)
+    y_new = tuple(yj + h * sum(b * k[j] for b, k in zip(_DP_B, ks) if b) for j, yj in enumerate(y))
+    F7, _ = rates(t + h, y_new)
+    ks.append(F7)
+    est = tuple(h * sum(e * k[j] for e, k in zip(_DP_E, ks) if e) for j in range(len(y)))
+    return y_new, est, y, aux0
+
+
+@dataclass
+class Stepper:
+    """Adaptive stepping to a requested time, with scaled local error ``error(...) <= 1``.
+
+    ``step(t, y, h) -> (y+, est, y_ref, aux)`` is one of the steps above; ``error(y_ref, est,
+    aux) -> float`` the model's error norm (dgvf.models.Dynamics.step_error), its largest value
+    over the robots integrated together; ``order`` is the order of the error estimate (1 for
+    ROS2's, 4 for Dormand-Prince's) and sets the controller's exponent.
+    """
+
+    step: Callable
+    error: Callable
+    order: int
+    h: float                  # current step (s), adapted
+    h_max: float              # largest step (s)
+    h_min: float = 1e-9
+    steps: int = 0
+    rejected: int = 0
+    #: set after a rejected step, so a solver that reuses a Jacobian refreshes it
+    last_rejected: bool = False
+
+    def advance(self, t: float, y: tuple, t_end: float) -> tuple:
+        exponent = 1.0 / (self.order + 1)
+        while t < t_end - 1e-12:
+            h = min(self.h, self.h_max, t_end - t)
+            y_new, est, y_ref, aux = self.step(t, y, h)
+            err = self.error(y_ref, est, aux)
+            if not math.isfinite(err):
+                err = 1e6
+            factor = min(4.0, max(0.2, 0.9 * max(err, 1e-12) ** -exponent))
+            self.last_rejected = err > 1.0
+            if err <= 1.0:
+                t += h
+                y = y_new
+                self.steps += 1
+                if h == self.h or factor < 1.0:  # a step shortened to hit t_end keeps self.h
+                    self.h = min(h * factor, self.h_max)
+            else:
+                self.rejected += 1
+                self.h = h * factor
+                if self.h < self.h_min:
+                    raise FloatingPointError(
+                        f"step size fell below {self.h_min:g} s at t = {t:.6g} s: the dynamics "
+                        "are not resolvable (check gains and initial conditions)")
+        return y
+
+
+def make_stepper(implicit: bool, transport: Callable, rates: Callable, solver: Callable,
+                 error: Callable, h: float, h_max: float) -> Stepper:
+    """The split ROS2 stepper (single integrators) or Dormand-Prince (fleets with unicycles)."""
+    if implicit:
+        return Stepper(lambda t, y, dt: split_step(t, y, dt, transport, rates, solver),
+                       error, order=1, h=h, h_max=h_max)
+    return Stepper(lambda t, y, dt: dopri_step(t, y, dt, rates), error, order=4, h=h, h_max=h_max)

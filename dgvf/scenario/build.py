@@ -1,0 +1,500 @@
+"""Load a scenario file, validate it completely, and resolve it into the objects a run needs.
+
+Every error is a ScenarioError naming the file and the key path (``groups[1].orbit.r``), raised
+before anything starts. Built-in scenarios are addressed by name (``paper-enclosing``).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import re
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+
+import msgspec
+
+from dgvf import curves as cv
+from dgvf import graph as gr
+from dgvf.expressions import FUNCTIONS, Expression1D, ExpressionError, evaluate
+from dgvf.models import Dynamics, SingleIntegrator, Unicycle
+from dgvf.scenario import schema as sc
+from dgvf.shapes import glyph_points, text_points
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot run; the message names the file and the key at fault."""
+
+    def __init__(self, source: str, key: str, message: str):
+        self.source, self.key, self.message = source, key, message
+        super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.name[:-5] for p in resources.files("dgvf.scenarios").iterdir()
+                  if p.name.endswith(".toml"))
+
+
+def load(path_or_name: str | Path, overrides: list[str] = ()) -> Scenario:
+    """Read, validate and resolve a scenario file, or a built-in scenario by name.
+
+    ``overrides`` are ``key.path=value`` strings applied before validation, the value in TOML
+    syntax (a bare word is a string): ``robot.heading_law=proportional``, ``groups[0].k=2``.
+    """
+    path = Path(path_or_name)
+    if path.is_file():
+        source, text, base = str(path), _read(path), path.resolve().parent
+    elif str(path_or_name) in builtin_names():
+        res = resources.files("dgvf.scenarios") / f"{path_or_name}.toml"
+        source, text, base = f"{path_or_name} (built-in)", res.read_text(), Path(str(res)).parent
+    else:
+        raise ScenarioError(str(path_or_name), "",
+                            f"no such file and no built-in scenario of that name; built-ins: "
+                            f"{', '.join(builtin_names())}")
+    return parse(text, source, base, overrides)
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(str(path), "", f"cannot read: {e}") from None
+
+
+def _apply_override(raw: dict, item: str, source: str) -> None:
+    key, sep, text = item.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ScenarioError(source, item, "an override is key.path=value")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()  # a bare word
+    parts = []
+    for chunk in key.split("."):
+        m = re.fullmatch(r"([A-Za-z0-9_]+)((?:\[\d+\])*)", chunk)
+        if not m:
+            raise ScenarioError(source, key, f"cannot parse the key part {chunk!r}")
+        parts.append(m.group(1))
+        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    node = raw
+    for here, nxt in zip(parts, parts[1:]):
+        try:
+            if isinstance(here, int):
+                node = node[here]
+            else:
+                node = node.setdefault(here, [] if isinstance(nxt, int) else {})
+        except (IndexError, TypeError, AttributeError):
+            raise ScenarioError(source, key, f"no such key or index: {here!r}") from None
+    try:
+        node[parts[-1]] = value
+    except (IndexError, TypeError):
+        raise ScenarioError(source, key, f"no such key or index: {parts[-1]!r}") from None
+
+
+_TAG_CHOICES = {"orbit": sc.CURVE_TYPES, "curve": sc.CURVE_TYPES, "graph": sc.GRAPH_TYPES,
+                "motion": sc.MOTION_TYPES}
+
+
+def parse(text: str, source: str = "<string>", base_dir: Path | None = None,
+          overrides: list[str] = ()) -> Scenario:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(source, "", f"not valid TOML: {e}") from None
+    for item in overrides:
+        _apply_override(raw, item, source)
+    try:
+        spec = msgspec.convert(raw, sc.ScenarioSpec)
+    except msgspec.ValidationError as e:
+        raise _explain(source, str(e)) from None
+    return Scenario.build(spec, source, base_dir)
+
+
+def _explain(source: str, msg: str) -> ScenarioError:
+    """Turn msgspec's 'Expected ... - at `$.groups[0].orbit`' into file, key and message."""
+    m = re.match(r"(.*) - at `\$\.?(.*)`$", msg)
+    text, key = (m.group(1), m.group(2)) if m else (msg, "")
+    parent = re.sub(r"\[\d+\]", "", key.rsplit(".", 1)[0]) if "." in key else ""
+    if key.endswith(".type") or key == "type":
+        owner = parent.rsplit(".", 1)[-1] if parent else ""
+        choices = _TAG_CHOICES.get(owner) or _TAG_CHOICES.get("curve")
+        if text.startswith("Invalid value"):
+            text += f"; expected one of: {', '.join(choices)}"
+    if text.startswith("Object contains unknown field"):
+        text += " (keys are documented in docs/scenarios.md)"
+    return ScenarioError(source, key or "(top level)", text)
+
+
+# --- resolved scenario ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class GroupPlan:
+    """One group of robots: ids start..stop-1, sharing f, g, gains and model."""
+
+    name: str
+    index: int
+    start: int
+    stop: int
+    dynamics: Dynamics          # for the whole group (array backend)
+    tracking: sc.TargetTracking | None
+
+    @property
+    def count(self) -> int:
+        return self.stop - self.start
+
+
+@dataclass
+class Scenario:
+    spec: sc.ScenarioSpec
+    source: str
+    base_dir: Path | None
+    n: int
+    groups: list[GroupPlan]
+    graph: gr.Graph
+    w1_ref: list[float]
+    w2_ref: list[float]
+    _initial: list = field(default_factory=list, repr=False)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def count(self) -> int:
+        return self.groups[-1].stop
+
+    @property
+    def tracks_target(self) -> bool:
+        return any(g.tracking is not None for g in self.groups)
+
+    def group_of(self, i: int) -> GroupPlan:
+        for g in self.groups:
+            if g.start <= i < g.stop:
+                return g
+        raise IndexError(f"robot {i} is not in this scenario (0..{self.count - 1})")
+
+    def robot_dynamics(self, i: int) -> Dynamics:
+        """The closed loop of robot i alone (scalar backend): its group's, with its own curves."""
+        g = self.group_of(i)
+        d = g.dynamics
+        k = i - g.start
+        return Dynamics(d.n, d.model, d.f.select(k) if d.f is not None else None, d.g.select(k),
+                        d.k, d.kc1, d.kc2, d.w1_speed, d.w2_speed, d.target_feed_forward)
+
+    def delta(self, i: int, j: int) -> tuple[float, float]:
+        """Desired differences (Delta1_ij, Delta2_ij) = w*_i - w*_j."""
+        return self.w1_ref[i] - self.w1_ref[j], self.w2_ref[i] - self.w2_ref[j]
+
+    def initial_state(self, i: int) -> tuple:
+        """(x_1..x_n, theta, w1, w2) of robot i at t = 0 (seeded: the same in every process)."""
+        return _initial_state(self, i)
+
+    @cached_property
+    def target_motion(self):
+        if self.spec.target is None:
+            return None
+        from dgvf.target.motion import make_motion
+
+        return make_motion(self.spec.target.motion, self, "target.motion")
+
+    @classmethod
+    def build(cls, spec: sc.ScenarioSpec, source: str, base_dir: Path | None) -> Scenario:
+        return _Builder(spec, source, base_dir).build()
+
+
+class _Builder:
+    def __init__(self, spec: sc.ScenarioSpec, source: str, base_dir: Path | None):
+        self.spec, self.source, self.base_dir = spec, source, base_dir
+        self.n = spec.dimension
+        self.params = dict(spec.parameters)
+
+    def fail(self, key: str, message: str):
+        raise ScenarioError(self.source, key, message)
+
+    def build(self) -> Scenario:
+        spec = self.spec
+        for name in self.params:
+            if not name.isidentifier() or name in FUNCTIONS or name in ("s", "i", "k", "n", "N",
+                                                                         "pi", "e", "E"):
+                self.fail(f"parameters.{name}", "parameter names must be identifiers other than "
+                          "function names, pi, e and the variables s, i, k, n, N")
+        self._check_interception(spec.interception, "interception", required=True)
+        groups, w1_ref, w2_ref = [], [], []
+        start = 0
+        names = set()
+        total = sum(g.count for g in spec.groups)
+        for gi, g in enumerate(spec.groups):
+            key = f"groups[{gi}]"
+            if g.name in names:
+                self.fail(f"{key}.name", f"duplicate group name {g.name!r}")
+            names.add(g.name)
+            stop = start + g.count
+            inter = g.interception or spec.interception
+            ikey = f"{key}.interception" if g.interception else "interception"
+            if g.interception:
+                self._check_interception(g.interception, ikey, required=True)
+            f = self.curve(inter.curve, f"{ikey}.curve", g.count) if inter.curve else None
+            gcurve = self.curve(g.orbit, f"{key}.orbit", g.count)
+            robot = g.robot or spec.robot
+            model = self.model(robot, f"{key}.robot" if g.robot else "robot")
+            kk = self.gains_k(g.k if g.k is not None else spec.gains.k,
+                              f"{key}.k" if g.k is not None else "gains.k")
+            tracking = inter.target
+            if tracking is not None and spec.target is None:
+                self.fail(f"{ikey}.target", "the interception follows the target, but the scenario "
+                          "has no [target] section")
+            dyn = Dynamics(self.n, model, f, gcurve, kk, spec.gains.kc1, spec.gains.kc2,
+                           spec.speeds.w1, spec.speeds.w2,
+                           target_feed_forward=bool(tracking and tracking.feed_forward))
+            groups.append(GroupPlan(g.name, gi, start, stop, dyn, tracking))
+            for k in range(g.count):
+                i = start + k
+                w1_ref.append(self.per_robot(g.w1_offset, f"{key}.w1_offset", i, k, g.count, total))
+                w2_ref.append(self.per_robot(g.w2_offset, f"{key}.w2_offset", i, k, g.count, total))
+            start = stop
+        graph = self.graph(spec.graph, total)
+        scenario = Scenario(spec, self.source, self.base_dir, self.n, groups, graph, w1_ref, w2_ref)
+        self._check_initial(scenario)
+        self._check_faults(total)
+        if spec.target is not None:
+            _ = scenario.target_motion  # builds and checks the motion (and reads a replay file)
+        return scenario
+
+    def _check_interception(self, inter: sc.Interception, key: str, required: bool):
+        if (inter.curve is None) == (inter.target is None):
+            self.fail(key, "give exactly one of `curve` (a path f(w1)) or `target` "
+                      "(follow the target's measured position)")
+
+    # --- curves -----------------------------------------------------------------------------------
+
+    def vec3(self, v, key: str) -> tuple[float, float, float]:
+        if len(v) == 2:
+            return (float(v[0]), float(v[1]), 0.0)
+        if self.n == 2 and v[2] != 0.0:
+            self.fail(key, "this 2D scenario cannot use a non-zero z component")
+        return (float(v[0]), float(v[1]), float(v[2]))
+
+    def expr(self, text, key: str) -> Expression1D:
+        try:
+            return Expression1D(str(text), "s", tuple(sorted(self.params.items())))
+        except ExpressionError as e:
+            self.fail(key, str(e))
+
+    def curve(self, spec, key: str, count: int) -> cv.Curve:
+        base = self._family(spec, key, count)
+        if spec.offset is not None or spec.scale != 1.0 or spec.yaw or spec.pitch or spec.roll:
+            offset = self.vec3(spec.offset, f"{key}.offset") if spec.offset is not None else (0.0,) * 3
+            base = cv.Transformed(base, cv.rotation_matrix(spec.yaw, spec.pitch, spec.roll),
+                                  spec.scale, offset)
+        if self.n == 2 and not base.planar:
+            self.fail(key, "the curve leaves the plane, but the scenario has dimension = 2")
+        self._probe(base, key, count)
+        return base
+
+    def _probe(self, curve: cv.Curve, key: str, count: int):
+        """Evaluate at a few points so a curve that cannot be evaluated fails now, not mid-run."""
+        from dgvf.backend import SCALAR
+
+        probe = curve.select(0) if isinstance(curve, cv.Points | cv.Transformed) else curve
+        for s in (0.0, 0.37, 1.0, 2.5, -1.3):
+            try:
+                jet = probe.jet(s, SCALAR)
+            except (ValueError, ZeroDivisionError, OverflowError) as e:
+                self.fail(key, f"cannot be evaluated at s = {s}: {e}")
+            if not all(math.isfinite(c) for part in jet for c in part):
+                self.fail(key, f"is not finite at s = {s}")
+
+    def _family(self, spec, key: str, count: int) -> cv.Curve:
+        if isinstance(spec, sc.ConstantCurve):
+            return cv.Constant(self.vec3(spec.point, f"{key}.point"))
+        if isinstance(spec, sc.PointsCurve):
+            if len(spec.points) != count:
+                self.fail(f"{key}.points", f"{len(spec.points)} points for a group of {count} robots")
+            return cv.Points(tuple(self.vec3(p, f"{key}.points[{j}]") for j, p in enumerate(spec.points)))
+        if isinstance(spec, sc.TextCurve):
+            chars = [c for c in spec.text if c != " "]
+            counts = spec.counts
+            if counts is None:
+                if len(chars) != 1:
+                    self.fail(f"{key}.counts", "give `counts` (robots per character) for a text "
+                              "of more than one character")
+                counts = [count]
+            if sum(counts) != count:
+                self.fail(f"{key}.counts", f"counts add up to {sum(counts)}, the group has {count} robots")
+            try:
+                pts = (text_points(spec.text, counts, spec.height, spec.spacing) if len(chars) > 1
+                       else glyph_points(chars[0], count, spec.height))
+            except ValueError as e:
+                self.fail(f"{key}.text", str(e))
+            return cv.Points(tuple(pts))
+        if isinstance(spec, sc.LineCurve):
+            origin = self.vec3(spec.origin, f"{key}.origin") if spec.origin else (0.0, 0.0, 0.0)
+            return cv.Line(self.vec3(spec.direction, f"{key}.direction"), origin)
+        if isinstance(spec, sc.SineCurve):
+            return cv.Sine(spec.amplitude, spec.wavelength, spec.phase)
+        if isinstance(spec, sc.PolynomialCurve):
+            for axis in ("x", "y", "z"):
+                if not getattr(spec, axis):
+                    self.fail(f"{key}.{axis}", "give at least one coefficient")
+            return cv.Polynomial(tuple(spec.x), tuple(spec.y), tuple(spec.z))
+        if isinstance(spec, sc.CircleCurve):
+            return cv.Circle(spec.radius)
+        if isinstance(spec, sc.EllipseCurve):
+            return cv.Ellipse(spec.a, spec.b)
+        if isinstance(spec, sc.StarCurve):
+            return cv.Star(spec.radius, spec.ratio, spec.k)
+        if isinstance(spec, sc.PolarCurve):
+            r = spec.r
+            radius = cv.RadiusExpression(self.expr(r, f"{key}.r"))
+            return cv.Polar(radius)
+        if isinstance(spec, sc.RoseCurve):
+            return cv.Polar(cv.RoseRadius(spec.a, spec.k))
+        if isinstance(spec, sc.LimaconCurve):
+            return cv.Polar(cv.LimaconRadius(spec.a, spec.b))
+        if isinstance(spec, sc.LissajousCurve):
+            phase = spec.phase or [0.0, 0.0, 0.0]
+            return cv.Lissajous(self.vec3(spec.amplitude, f"{key}.amplitude"),
+                                self.vec3(spec.frequency, f"{key}.frequency"),
+                                self.vec3(phase, f"{key}.phase"))
+        if isinstance(spec, sc.ExpressionCurve):
+            xyz = [self.expr(getattr(spec, a), f"{key}.{a}") for a in ("x", "y", "z")]
+            return cv.ExpressionCurve(*xyz, period=spec.period)
+        raise AssertionError(spec)  # unreachable: msgspec decoded a known tag
+
+    # --- robots -----------------------------------------------------------------------------------
+
+    def model(self, robot: sc.Robot, key: str):
+        inf = math.inf
+        if robot.model == "single_integrator":
+            return SingleIntegrator(v_max=robot.v_max or inf)
+        return Unicycle(k_theta=robot.k_theta, heading_law=robot.heading_law,
+                        v_max=robot.v_max or inf, omega_max=robot.omega_max or inf,
+                        climb_max=robot.climb_max or inf)
+
+    def gains_k(self, k, key: str) -> tuple[float, ...]:
+        if isinstance(k, list):
+            if len(k) != self.n:
+                self.fail(key, f"give one path gain or {self.n} (one per axis), not {len(k)}")
+            return tuple(float(v) for v in k)
+        return (float(k),) * self.n
+
+    def per_robot(self, value, key: str, i: int, k: int, n: int, total: int) -> float:
+        return per_robot_value(value, key, i, k, n, total, self.spec.seed, self.params, self.source)
+
+    def graph(self, spec, total: int) -> gr.Graph:
+        try:
+            if isinstance(spec, sc.RingGraph):
+                return gr.ring(total)
+            if isinstance(spec, sc.PathGraph):
+                return gr.path(total)
+            if isinstance(spec, sc.CompleteGraph):
+                return gr.complete(total)
+            if isinstance(spec, sc.StarGraph):
+                if spec.center >= total:
+                    self.fail("graph.center", f"robot {spec.center} does not exist (0..{total - 1})")
+                return gr.star(total, spec.center)
+            if isinstance(spec, sc.CirculantGraph):
+                return gr.circulant(total, spec.offsets)
+            if isinstance(spec, sc.EdgesGraph):
+                return gr.Graph(total, tuple((e[0], e[1]) for e in spec.edges))
+            if isinstance(spec, sc.RandomGraph):
+                seed = spec.seed if spec.seed is not None else self.spec.seed
+                return gr.random_connected(total, spec.probability, seed)
+        except gr.GraphError as e:
+            self.fail("graph", str(e))
+        raise AssertionError(spec)
+
+    def _check_initial(self, scenario: Scenario):
+        for g, gspec in zip(scenario.groups, self.spec.groups, strict=True):
+            ini = _merged_initial(self.spec, g.index)
+            key = f"groups[{g.index}].initial" if gspec.initial else "initial"
+            pos = ini.position
+            if isinstance(pos, list):
+                expected = g.count if (gspec.initial and gspec.initial.position is not None) \
+                    else scenario.count
+                if len(pos) != expected:
+                    self.fail(f"{key}.position", f"{len(pos)} positions for {expected} robots")
+            vecs = pos.box if isinstance(pos, sc.Box) else (pos or [])
+            for j, v in enumerate(vecs):
+                if len(v) != self.n:
+                    self.fail(f"{key}.position[{j}]" if not isinstance(pos, sc.Box) else f"{key}.position.box",
+                              f"{len(v)} coordinates in a {self.n}D scenario")
+        for i in range(scenario.count):
+            _initial_state(scenario, i)
+
+    def _check_faults(self, total: int):
+        f = self.spec.faults
+        if f is None:
+            return
+        for j, link in enumerate(f.links):
+            for side in ("to", "from_"):
+                ids = getattr(link, side) or []
+                for r in ids:
+                    if r >= total:
+                        self.fail(f"faults.links[{j}].{side.rstrip('_')}",
+                                  f"robot {r} does not exist (0..{total - 1})")
+        for j, link in enumerate([f, *f.links]):
+            key = "faults" if j == 0 else f"faults.links[{j - 1}]"
+            if link.loss is not None and link.loss_gemodel is not None:
+                self.fail(key, "give `loss` or `loss_gemodel`, not both")
+            if link.reorder is not None and link.reorder.percent > 0 and (
+                    link.delay is None or link.delay.time_ms == 0) and (f.delay is None or f.delay.time_ms == 0):
+                self.fail(f"{key}.reorder", "reordering needs a delay (as in netem): set delay.time_ms")
+
+
+def per_robot_value(value, key: str, i: int, k: int, n: int, total: int, seed: int,
+                    params: dict, source: str) -> float:
+    """One robot's value of a PerRobot key (number, list, expression in i, k, n, N, or range)."""
+    if isinstance(value, list):
+        if len(value) != n:
+            raise ScenarioError(source, key, f"{len(value)} values for a group of {n} robots")
+        return float(value[k])
+    if isinstance(value, str):
+        try:
+            return evaluate(value, {"i": i, "k": k, "n": n, "N": total}, params)
+        except ExpressionError as e:
+            raise ScenarioError(source, key, str(e)) from None
+    if isinstance(value, sc.Range):
+        lo, hi = value.range
+        if lo > hi:
+            raise ScenarioError(source, f"{key}.range", f"lower end {lo} is above upper end {hi}")
+        return random.Random(f"{seed}/{key}/{i}").uniform(lo, hi)
+    return float(value)
+
+
+def _merged_initial(spec: sc.ScenarioSpec, gi: int) -> sc.Initial:
+    base, over = spec.initial, spec.groups[gi].initial
+    if over is None:
+        return base
+    return sc.Initial(**{k: getattr(over, k) if getattr(over, k) is not None else getattr(base, k)
+                         for k in ("position", "heading", "w1", "w2")})
+
+
+def _initial_state(s: Scenario, i: int) -> tuple:
+    g = s.group_of(i)
+    gspec = s.spec.groups[g.index]
+    ini = _merged_initial(s.spec, g.index)
+    k = i - g.start
+    own = gspec.initial is not None
+    key = f"groups[{g.index}].initial" if own else "initial"
+    pos = ini.position
+    if pos is None:
+        pos = sc.Box(box=[[-10.0] * s.n, [10.0] * s.n])  # documented default
+    if isinstance(pos, sc.Box):
+        rng = random.Random(f"{s.spec.seed}/position/{i}")
+        x = tuple(rng.uniform(a, b) for a, b in zip(*pos.box, strict=True))
+    else:
+        x = tuple(float(c) for c in pos[k if (own and gspec.initial.position is not None) else i])
+
+    def value(v, name, default):
+        if v is None:
+            return default
+        return per_robot_value(v, f"{key}.{name}", i, k, g.count, s.count, s.spec.seed,
+                               dict(s.spec.parameters), s.source)
+
+    heading = ini.heading if ini.heading is not None else sc.Range(range=[-math.pi, math.pi])
+    return (*x, value(heading, "heading", 0.0), value(ini.w1, "w1", 0.0), value(ini.w2, "w2", 0.0))

@@ -1,0 +1,376 @@
+"""The scenario file format (TOML), as typed structures; docs/scenarios.md documents every key.
+
+Decoding with msgspec rejects unknown keys and wrong types and reports the key path; checks that
+need several keys at once (counts against lists, the graph, expressions, curves in 2D) are done
+in dgvf.scenario.build. Units: metres, seconds, radians; rates in Hz; faults in netem's units.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import msgspec
+from msgspec import Meta, Struct
+
+Positive = Annotated[float, Meta(gt=0)]
+NonNegative = Annotated[float, Meta(ge=0)]
+Percent = Annotated[float, Meta(ge=0, le=100)]
+Vector = Annotated[list[float], Meta(min_length=2, max_length=3)]
+Name = Annotated[str, Meta(pattern=r"^[A-Za-z0-9_-]+$", min_length=1, max_length=64)]
+
+
+class _Strict(Struct, forbid_unknown_fields=True, kw_only=True, omit_defaults=True):
+    pass
+
+
+# --- curves ------------------------------------------------------------------------------------
+
+class _Curve(_Strict, tag_field="type", kw_only=True):
+    """Common keys of every curve: p = offset + scale * R(yaw, pitch, roll) p_family(s)."""
+
+    offset: Vector | None = None
+    scale: Positive = 1.0
+    yaw: float = 0.0     # rad, about z
+    pitch: float = 0.0   # rad, about y
+    roll: float = 0.0    # rad, about x
+
+
+class ConstantCurve(_Curve, tag="constant", kw_only=True):
+    point: Vector
+
+
+class PointsCurve(_Curve, tag="points", kw_only=True):
+    points: list[Vector]  # one per robot of the group
+
+
+class TextCurve(_Curve, tag="text", kw_only=True):
+    text: Annotated[str, Meta(min_length=1, max_length=64)]
+    height: Positive
+    counts: list[Annotated[int, Meta(ge=1)]] | None = None  # robots per character
+    spacing: Positive | None = None  # x distance between characters; None: all centred
+
+
+class LineCurve(_Curve, tag="line", kw_only=True):
+    direction: Vector
+    origin: Vector | None = None
+
+
+class SineCurve(_Curve, tag="sine", kw_only=True):
+    amplitude: float
+    wavelength: Positive
+    phase: float = 0.0
+
+
+class PolynomialCurve(_Curve, tag="polynomial", kw_only=True):
+    x: list[float] = msgspec.field(default_factory=lambda: [0.0])
+    y: list[float] = msgspec.field(default_factory=lambda: [0.0])
+    z: list[float] = msgspec.field(default_factory=lambda: [0.0])
+
+
+class CircleCurve(_Curve, tag="circle", kw_only=True):
+    radius: Positive
+
+
+class EllipseCurve(_Curve, tag="ellipse", kw_only=True):
+    a: Positive
+    b: Positive
+
+
+class StarCurve(_Curve, tag="star", kw_only=True):
+    radius: Positive
+    ratio: float
+    k: float
+
+
+class PolarCurve(_Curve, tag="polar", kw_only=True):
+    r: str | float  # expression in s, or a constant radius
+
+
+class RoseCurve(_Curve, tag="rose", kw_only=True):
+    a: Positive
+    k: Positive
+
+
+class LimaconCurve(_Curve, tag="limacon", kw_only=True):
+    a: float
+    b: float
+
+
+class LissajousCurve(_Curve, tag="lissajous", kw_only=True):
+    amplitude: Vector
+    frequency: Vector
+    phase: Vector | None = None
+
+
+class ExpressionCurve(_Curve, tag="expression", kw_only=True):
+    x: str | float = "0"
+    y: str | float = "0"
+    z: str | float = "0"
+    period: Positive | None = None  # for drawing a closed orbit
+
+
+Curve = (ConstantCurve | PointsCurve | TextCurve | LineCurve | SineCurve | PolynomialCurve
+         | CircleCurve | EllipseCurve | StarCurve | PolarCurve | RoseCurve | LimaconCurve
+         | LissajousCurve | ExpressionCurve)
+CURVE_TYPES = ("constant", "points", "text", "line", "sine", "polynomial", "circle", "ellipse",
+               "star", "polar", "rose", "limacon", "lissajous", "expression")
+
+
+# --- per-robot values --------------------------------------------------------------------------
+
+class Range(_Strict, kw_only=True):
+    """Seeded uniform draw per robot in [range[0], range[1]]."""
+
+    range: Annotated[list[float], Meta(min_length=2, max_length=2)]
+
+
+#: A value per robot: one number for all, a list (one per robot), an expression in the robot's
+#: index (i: in the fleet, k: in its group, n: group size, N: fleet size), or a seeded range.
+PerRobot = float | list[float] | str | Range
+
+
+class Box(_Strict, kw_only=True):
+    """Seeded uniform positions in the box [box[0], box[1]] (corner vectors)."""
+
+    box: Annotated[list[Vector], Meta(min_length=2, max_length=2)]
+
+
+class Initial(_Strict, kw_only=True):
+    position: Box | list[Vector] | None = None
+    heading: PerRobot | None = None   # rad, unicycles
+    w1: PerRobot | None = None
+    w2: PerRobot | None = None
+
+
+# --- robots, gains, interception ---------------------------------------------------------------
+
+class Robot(_Strict, kw_only=True):
+    model: Literal["single_integrator", "unicycle"] = "single_integrator"
+    v_max: Positive | None = None        # m/s
+    k_theta: Positive = 5.0              # 1/s, unicycle heading gain
+    heading_law: Literal["proportional", "feed_forward"] = "feed_forward"
+    omega_max: Positive | None = None    # rad/s
+    climb_max: Positive | None = None    # m/s
+
+
+class Gains(_Strict, kw_only=True):
+    k: Positive | list[Positive] = 1.0  # path gains k_j (1/s): one value or one per axis
+    kc1: NonNegative = 1.0              # coordination gains
+    kc2: NonNegative = 1.0
+
+
+class Speeds(_Strict, kw_only=True):
+    w1: float = 0.0  # desired parametric speed w1*' (1/s)
+    w2: float = 0.0
+
+
+class Estimator(_Strict, kw_only=True):
+    """Target velocity from positions: least-squares polynomial over a sliding window."""
+
+    window: Positive = 0.5                       # s
+    order: Literal[1, 2] = 2
+
+
+class TargetTracking(_Strict, kw_only=True):
+    feed_forward: bool = True  # add the estimated target velocity to chi_x (False: the paper's law)
+    estimator: Estimator = msgspec.field(default_factory=Estimator)
+
+
+class Interception(_Strict, kw_only=True):
+    """f(w1): a curve, or the target's measured position."""
+
+    curve: Curve | None = None
+    target: TargetTracking | None = None
+
+
+class Group(_Strict, kw_only=True):
+    name: Name
+    count: Annotated[int, Meta(ge=1, le=1_000_000)]
+    orbit: Curve                       # g(w2)
+    interception: Interception | None = None   # overrides the scenario's f
+    w1_offset: PerRobot = 0.0          # reference configuration w1*_i
+    w2_offset: PerRobot = 0.0
+    k: Positive | list[Positive] | None = None  # overrides gains.k
+    robot: Robot | None = None         # overrides [robot]
+    initial: Initial | None = None     # overrides [initial] key by key
+
+
+# --- graph ---------------------------------------------------------------------------------------
+
+class _Graph(_Strict, tag_field="type", kw_only=True):
+    pass
+
+
+class RingGraph(_Graph, tag="ring", kw_only=True):
+    pass
+
+
+class PathGraph(_Graph, tag="path", kw_only=True):
+    pass
+
+
+class CompleteGraph(_Graph, tag="complete", kw_only=True):
+    pass
+
+
+class StarGraph(_Graph, tag="star", kw_only=True):
+    center: Annotated[int, Meta(ge=0)] = 0
+
+
+class CirculantGraph(_Graph, tag="circulant", kw_only=True):
+    offsets: Annotated[list[Annotated[int, Meta(ge=1)]], Meta(min_length=1)]
+
+
+class EdgesGraph(_Graph, tag="edges", kw_only=True):
+    edges: list[Annotated[list[Annotated[int, Meta(ge=0)]], Meta(min_length=2, max_length=2)]]
+
+
+class RandomGraph(_Graph, tag="random", kw_only=True):
+    probability: Annotated[float, Meta(ge=0, le=1)]
+    seed: int | None = None
+
+
+GraphSpec = RingGraph | PathGraph | CompleteGraph | StarGraph | CirculantGraph | EdgesGraph | RandomGraph
+GRAPH_TYPES = ("ring", "path", "complete", "star", "circulant", "edges", "random")
+
+
+# --- target --------------------------------------------------------------------------------------
+
+class _Motion(_Strict, tag_field="type", kw_only=True):
+    pass
+
+
+class PathMotion(_Motion, tag="path", kw_only=True):
+    """p(t) = curve(start + rate t)."""
+
+    curve: Curve
+    rate: float          # 1/s, parametric
+    start: float = 0.0
+
+
+class WaypointsMotion(_Motion, tag="waypoints", kw_only=True):
+    points: Annotated[list[Vector], Meta(min_length=2)]
+    speed: Positive      # m/s
+    loop: bool = True
+
+
+class RandomWalkMotion(_Motion, tag="random_walk", kw_only=True):
+    """Velocity an Ornstein-Uhlenbeck process around ``speed``, seeded; kept inside ``bounds``."""
+
+    speed: Positive                 # m/s, typical speed
+    turn_time: Positive = 5.0       # s, correlation time of the velocity
+    start: Vector | None = None
+    bounds: Annotated[list[Vector], Meta(min_length=2, max_length=2)] | None = None
+    seed: int | None = None
+
+
+class ReplayMotion(_Motion, tag="replay", kw_only=True):
+    file: str                       # CSV with columns t, x, y[, z]; relative to the scenario file
+    loop: bool = False
+
+
+class FixedMotion(_Motion, tag="fixed", kw_only=True):
+    point: Vector
+
+
+Motion = PathMotion | WaypointsMotion | RandomWalkMotion | ReplayMotion | FixedMotion
+MOTION_TYPES = ("path", "waypoints", "random_walk", "replay", "fixed")
+
+
+class Target(_Strict, kw_only=True):
+    name: Name = "target"
+    rate_hz: Positive = 50.0
+    noise_std: NonNegative = 0.0    # m, measurement noise on published positions
+    motion: Motion
+
+
+# --- runtime -------------------------------------------------------------------------------------
+
+class Network(_Strict, kw_only=True):
+    rate_hz: Annotated[float, Meta(gt=0, le=1000)] = 25.0      # agent loop and coordination messages
+    telemetry_hz: Annotated[float, Meta(gt=0, le=1000)] = 5.0  # state messages for the monitor
+    neighbour_timeout: Positive = 0.5      # s; a silent neighbour leaves the consensus sum
+    prediction: Literal["nominal", "none"] = "nominal"  # w_j + w*' (t - t_j), or hold
+
+
+class Delay(_Strict, kw_only=True):
+    time_ms: NonNegative = 0.0
+    jitter_ms: NonNegative = 0.0
+    correlation_pct: Percent = 0.0
+    distribution: Literal["uniform", "normal", "pareto", "paretonormal"] = "uniform"
+
+
+class Loss(_Strict, kw_only=True):
+    percent: Percent = 0.0
+    correlation_pct: Percent = 0.0
+
+
+class LossGemodel(_Strict, kw_only=True):
+    """Gilbert-Elliott, netem's parameters in percent: p (good->bad), r (bad->good), 1-h, 1-k."""
+
+    p: Percent
+    r: Percent | None = None      # default 100 - p
+    one_h: Percent = 100.0        # loss probability in the bad state
+    one_k: Percent = 0.0          # loss probability in the good state
+
+
+class Duplicate(_Strict, kw_only=True):
+    percent: Percent = 0.0
+
+
+class Reorder(_Strict, kw_only=True):
+    percent: Percent = 0.0
+    gap: Annotated[int, Meta(ge=1)] | None = None
+
+
+class LinkFaults(_Strict, kw_only=True):
+    delay: Delay | None = None
+    loss: Loss | None = None
+    loss_gemodel: LossGemodel | None = None
+    duplicate: Duplicate | None = None
+    reorder: Reorder | None = None
+
+
+class LinkOverride(LinkFaults, kw_only=True):
+    """Faults on the links into ``to`` from ``from_`` (robot ids; omitted: all)."""
+
+    to: list[Annotated[int, Meta(ge=0)]] | None = None
+    from_: list[Annotated[int, Meta(ge=0)]] | None = msgspec.field(default=None, name="from")
+
+
+class Faults(LinkFaults, kw_only=True):
+    seed: int = 0
+    links: list[LinkOverride] = msgspec.field(default_factory=list)
+
+
+class Tolerances(_Strict, kw_only=True):
+    path: Positive = 1e-3     # m, max_i |phi_i|
+    coord: Positive = 1e-3    # max over edges |w_i - w_j - Delta_ij|
+
+
+class Integration(_Strict, kw_only=True):
+    atol: Positive = 1e-6        # local error per step (m, rad) on the path
+    rtol: Positive = 1e-2        # ... plus this fraction of the robot's path error
+    max_step: Positive = 0.05    # s
+    record_hz: Positive = 10.0   # sim: samples of errors and trajectories
+
+
+class ScenarioSpec(_Strict, kw_only=True):
+    name: Name
+    description: str = ""
+    dimension: Literal[2, 3]
+    duration: Annotated[float, Meta(gt=0, le=1e6)]   # s, simulated
+    seed: int = 0
+    parameters: dict[str, float] = msgspec.field(default_factory=dict)  # names for expressions
+    robot: Robot = msgspec.field(default_factory=Robot)
+    gains: Gains = msgspec.field(default_factory=Gains)
+    speeds: Speeds = msgspec.field(default_factory=Speeds)
+    interception: Interception
+    groups: Annotated[list[Group], Meta(min_length=1)]
+    graph: GraphSpec
+    initial: Initial = msgspec.field(default_factory=Initial)
+    target: Target | None = None
+    network: Network = msgspec.field(default_factory=Network)
+    faults: Faults | None = None
+    tolerances: Tolerances = msgspec.field(default_factory=Tolerances)
+    integration: Integration = msgspec.field(default_factory=Integration)
