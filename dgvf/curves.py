@@ -34,7 +34,8 @@ class Curve:
 
 
 def _zero(s):
-    return 0.0 * s
+    # A zero component is the float 0.0 on both backends: it broadcasts, and costs nothing.
+    return 0.0
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,7 @@ class Polynomial(Curve):
     @staticmethod
     def _poly_jet(c, s):
         # Horner for p, p', p'' together.
-        p, dp, ddp = 0.0 * s, 0.0 * s, 0.0 * s
+        p, dp, ddp = 0.0, 0.0, 0.0
         for coeff in reversed(c):
             ddp = ddp * s + 2.0 * dp
             dp = dp * s + p
@@ -279,13 +280,14 @@ class ExpressionCurve(Curve):
 
 
 def rotation_matrix(yaw: float, pitch: float, roll: float) -> tuple[tuple[float, ...], ...]:
-    """R = Rz(yaw) Ry(pitch) Rx(roll), radians."""
+    """R = Rz(yaw) Ry(pitch) Rx(roll), radians; entries within 1e-15 of 0 or 1 are snapped."""
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cr, sr = math.cos(roll), math.sin(roll)
-    return ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-            (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-            (-sp, cp * sr, cp * cr))
+    R = ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+         (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+         (-sp, cp * sr, cp * cr))
+    return tuple(tuple(round(v) if abs(v - round(v)) < 1e-15 else v for v in row) for row in R)
 
 
 @dataclass(frozen=True)
@@ -306,7 +308,10 @@ class Transformed(Curve):
     def _apply(self, v, with_offset):
         out = []
         for j, row in enumerate(self.rotation):
-            comp = self.scale * (row[0] * v[0] + row[1] * v[1] + row[2] * v[2])
+            comp = 0.0
+            for r, c in zip(row, v, strict=True):
+                if r:  # rotations by multiples of 90 degrees have exact zeros
+                    comp = comp + (self.scale * r) * c
             out.append(comp + self.offset[j] if with_offset else comp)
         return tuple(out)
 

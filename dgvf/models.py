@@ -105,8 +105,7 @@ class Dynamics:
         x, w1, w2 = state[:n], state[n + 1], state[n + 2]
         if self.f is None:
             p_hat, v_hat = target
-            z = 0.0 * w1
-            f_jet = (tuple(p + z for p in p_hat) + (z,) * (3 - n), (z, z, z), (z, z, z))
+            f_jet = (tuple(p_hat) + (0.0,) * (3 - n), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
             v_ff = v_hat if self.target_feed_forward else None
         else:
             f_jet = self.f.jet(w1, xp)

@@ -41,7 +41,7 @@ def _final_orbits(result: SimResult):
         sgrid = np.linspace(0.0, g.dynamics.g.period, 240)
         for k in range(g.count):
             i = g.start + k
-            pts = np.stack(g.dynamics.g.select(k).jet(sgrid, xp)[0], axis=1)[:, :n]
+            pts = np.stack(np.broadcast_arrays(*g.dynamics.g.select(k).jet(sgrid, xp)[0]), axis=1)[:, :n]
             if g.dynamics.f is None:
                 centre = centre_target
             else:

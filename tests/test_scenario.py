@@ -145,3 +145,13 @@ def test_the_papers_offsets():
     assert [s.w1_ref[g.start] for g in s.groups] == [0, 10, 20, 30, 40, 50]
     c = load("paper-circumnavigation")
     assert c.w2_ref[26] == pytest.approx(26 * 6 * 3.141592653589793 / 27)
+
+
+def test_the_documented_example_is_a_valid_scenario(tmp_path):
+    from pathlib import Path
+
+    doc = (Path(__file__).parent.parent / "docs" / "scenarios.md").read_text()
+    example = doc.split("## A complete example", 1)[1].split("```toml", 1)[1].split("```", 1)[0]
+    s = load(write(tmp_path, example, "example.toml"))
+    assert s.name == "three-petals" and s.count == 6 and s.tracks_target
+    assert s.spec.faults.links[0].from_ == [1, 5]
