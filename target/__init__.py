@@ -1,0 +1,1 @@
+"""The target process: publishes the target's pose; its motion models live in motion.py."""

@@ -1,0 +1,161 @@
+"""The monitor's Rerun recording: the world, error time series, and an event log.
+
+Layout (entity paths), on the timeline ``sim_time``:
+    world/robots            robots (labels = ids, colours = groups)
+    world/trails            each robot's recent track
+    world/orbits            each robot's desired orbit g(s) around its current centre f(w1_i)
+    world/desired           desired positions f(w1_i) + g_i (groups whose g is not a closed orbit)
+    world/target            the target, and world/target/track its published positions
+    errors/path             |phi_i|, one series per robot ("robot i")
+    errors/coord/w1, /w2    |w_i - w_j - Delta_ij|, one series per edge ("i-j")
+    errors/speed/w1, /w2    |w_i' - w*'|, one series per robot
+    log                     joins, losses, restarts
+Each family is one multi-series call per sample (rerun's per-call cost, notes/rerun.md).
+Headless by default: a .rrd file; ``spawn`` starts a viewer, ``serve`` a web viewer.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from dgvf.backend import SCALAR, array_backend
+from dgvf.scenario.build import Scenario
+
+PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+           (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
+
+
+class Recording:
+    def __init__(self, scenario: Scenario, path: str | None = None, spawn: bool = False,
+                 serve: bool = False, recording_id: str | None = None):
+        import rerun as rr
+        import rerun.blueprint as rrb
+
+        self.rr = rr
+        s = self.s = scenario
+        self.n = s.n
+        self.rec = rr.RecordingStream(f"dgvf-{s.name}", recording_id=recording_id)
+        blueprint = rrb.Blueprint(rrb.Horizontal(
+            rrb.Spatial3DView(origin="/world", name="world"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/errors/path", name="path errors |phi_i| (m)"),
+                rrb.TimeSeriesView(origin="/errors/coord", name="coordination errors"),
+                rrb.TimeSeriesView(origin="/errors/speed", name="speed errors |w' - w*'|"),
+                rrb.TextLogView(origin="/log", name="events")),
+            column_shares=[3, 2]))
+        self.url = None
+        if serve:
+            self.url = self.rec.serve_grpc(default_blueprint=blueprint)
+            rr.serve_web_viewer(open_browser=False, connect_to=self.url)
+        elif spawn:
+            self.rec.spawn(default_blueprint=blueprint)
+        if path is not None and not serve:
+            if spawn:
+                self.rec.set_sinks(rr.FileSink(str(path)), rr.GrpcSink(), default_blueprint=blueprint)
+            else:
+                self.rec.save(str(path), default_blueprint=blueprint)
+        self.xp = array_backend()
+        self.colors = np.zeros((s.count, 3), dtype=np.uint8)
+        for g in s.groups:
+            self.colors[g.start:g.stop] = PALETTE[g.index % len(PALETTE)]
+        self.trails = [deque(maxlen=60) for _ in range(s.count)]
+        self.target_track: deque = deque(maxlen=4000)
+        self._dyn: dict = {}
+        self._orbits: dict = {}
+        self._static()
+
+    def _static(self) -> None:
+        rr, s, rec = self.rr, self.s, self.rec
+        rec.log("errors/path", rr.SeriesLines(names=[f"robot {i}" for i in range(s.count)]), static=True)
+        names = [f"{a}-{b}" for a, b in s.graph.edges]
+        for m in ("w1", "w2"):
+            rec.log(f"errors/coord/{m}", rr.SeriesLines(names=[f"{m} {e}" for e in names]), static=True)
+            rec.log(f"errors/speed/{m}", rr.SeriesLines(names=[f"robot {i}" for i in range(s.count)]),
+                    static=True)
+        scale = max(1e-3, float(np.ptp(np.array([s.initial_state(i)[: s.n] for i in range(s.count)]))))
+        self.radius = scale / 150.0
+        motion = s.target_motion
+        if motion is not None:
+            ts = np.linspace(0.0, s.spec.duration, 600)
+            pts = self._pad(np.array([motion.position(float(t)) for t in ts]))
+            rec.log("world/target/path", rr.LineStrips3D([pts], colors=[(220, 30, 30)],
+                                                       radii=[self.radius * 0.3]), static=True)
+
+    def _pad(self, pts: np.ndarray) -> np.ndarray:
+        """2D scenarios are drawn in the z = 0 plane of a 3D view (2D views point y down)."""
+        if pts.shape[-1] == 3:
+            return pts
+        return np.concatenate([pts, np.zeros(pts.shape[:-1] + (1,))], axis=-1)
+
+    def event(self, t: float, text: str, level: str = "INFO") -> None:
+        self.rec.set_time("sim_time", duration=t)
+        self.rec.log("log", self.rr.TextLog(text, level=level))
+
+    def sample(self, sample) -> None:
+        rr, s, rec, n = self.rr, self.s, self.rec, self.n
+        rec.set_time("sim_time", duration=sample.t)
+        rec.log("errors/path", rr.Scalars(sample.path))
+        rec.log("errors/coord/w1", rr.Scalars(sample.coord1))
+        rec.log("errors/coord/w2", rr.Scalars(sample.coord2))
+        rec.log("errors/speed/w1", rr.Scalars(sample.speed1))
+        rec.log("errors/speed/w2", rr.Scalars(sample.speed2))
+        ids = sorted(sample.states)
+        if not ids:
+            return
+        pos = self._pad(np.array([sample.states[i].x for i in ids]))
+        for i, p in zip(ids, pos, strict=True):
+            self.trails[i].append(p)
+        rec.log("world/robots", rr.Points3D(pos, colors=self.colors[ids], radii=[self.radius],
+                                            labels=[str(i) for i in ids]))
+        rec.log("world/trails", rr.LineStrips3D([np.array(self.trails[i]) for i in ids],
+                                                colors=self.colors[ids], radii=[self.radius * 0.2]))
+        if sample.target is not None:
+            tp = self._pad(np.array([sample.target]))
+            self.target_track.append(tp[0])
+            rec.log("world/target", rr.Points3D(tp, colors=[(220, 30, 30)], radii=[self.radius * 2]))
+            rec.log("world/target/track", rr.LineStrips3D([np.array(self.target_track)],
+                                                          colors=[(220, 30, 30)], radii=[self.radius * 0.3]))
+        self._desired(sample, ids)
+
+    def _desired(self, sample, ids) -> None:
+        """Each robot's desired orbit around its current centre, or its desired position."""
+        rr, s, n = self.rr, self.s, self.n
+        strips, strip_colors, points, point_colors = [], [], [], []
+        for i in ids:
+            st = sample.states[i]
+            dyn = s.robot_dynamics(i) if i not in self._dyn else self._dyn[i]
+            self._dyn[i] = dyn
+            if dyn.f is None:
+                if sample.target is None:
+                    continue
+                centre = np.array(sample.target[:n])
+            else:
+                centre = np.array(dyn.f.jet(st.w1, SCALAR)[0][:n])
+            if dyn.g.period is not None:
+                orbit = self._orbit(dyn.g)
+                strips.append(self._pad(orbit + centre))
+                strip_colors.append(self.colors[i])
+            else:
+                points.append(self._pad(centre + np.array(dyn.g.jet(st.w2, SCALAR)[0][:n])))
+                point_colors.append(self.colors[i])
+        if strips:
+            self.rec.log("world/orbits", rr.LineStrips3D(strips, colors=np.array(strip_colors),
+                                                         radii=[self.radius * 0.15]))
+        if points:
+            self.rec.log("world/desired", rr.Points3D(np.array(points), colors=np.array(point_colors),
+                                                      radii=[self.radius * 0.5]))
+
+    def _orbit(self, curve) -> np.ndarray:
+        """g(s) over one period, cached per curve (72 points)."""
+        pts = self._orbits.get(id(curve))
+        if pts is None:
+            grid = np.linspace(0.0, curve.period, 72)
+            pts = np.stack(np.broadcast_arrays(*curve.jet(grid, self.xp)[0]), axis=1)[:, : self.n]
+            self._orbits[id(curve)] = pts
+        return pts
+
+    def close(self) -> None:
+        self.rec.flush()
+        self.rec.disconnect()

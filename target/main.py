@@ -1,0 +1,63 @@
+"""`dgvf target --scenario S`: publishes the target's pose at the scenario's rate.
+
+Samples are taken at k / rate_hz of simulated time on the shared clock, with the scenario's
+seeded measurement noise: the same stream the simulator feeds its robots.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import sys
+import time
+
+from dgvf import protocol
+from dgvf.net import Stop, fetch_epoch, open_session
+from dgvf.scenario.build import Scenario
+
+
+def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
+        parent_pid: int | None = None) -> int:
+    spec = s.spec.target
+    if spec is None:
+        print(f"target: {s.name} has no [target] section", file=sys.stderr)
+        return 2
+    import zenoh
+
+    keys = protocol.Keys(s.name)
+    motion = s.target_motion
+    period = 1.0 / spec.rate_hz
+    period_wall = period / time_scale
+    noise = random.Random(f"{s.spec.seed}/target/noise")
+    stop = Stop(parent_pid)
+    session = open_session("client", connect)
+    try:
+        pub = session.declare_publisher(keys.pose(spec.name), congestion_control=zenoh.CongestionControl.DROP,
+                                        priority=zenoh.Priority.REAL_TIME, express=True)
+        token = session.liveliness().declare_token(keys.alive("target", spec.name))
+        if epoch is None:
+            epoch = fetch_epoch(session, keys.epoch, stop,
+                                lambda text: print(f"target: {text}", file=sys.stderr, flush=True))
+            if epoch is None:
+                return 0
+        k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
+        # The noise stream is sequential in k: draw (and drop) the samples before a late start.
+        for _ in range(k * s.n if spec.noise_std > 0 else 0):
+            noise.gauss(0.0, spec.noise_std)
+        while stop.wait_until(epoch + k * period_wall):
+            behind = time.time() - (epoch + k * period_wall)
+            if behind > period_wall:  # skip what cannot be sent in time, keeping the noise stream
+                jump = int(behind / period_wall)
+                for _ in range(jump * s.n if spec.noise_std > 0 else 0):
+                    noise.gauss(0.0, spec.noise_std)
+                k += jump
+            t = k * period
+            p = motion.position(t)
+            if spec.noise_std > 0:
+                p = tuple(c + noise.gauss(0.0, spec.noise_std) for c in p)
+            pub.put(protocol.encode(protocol.Pose(protocol.VERSION, k, t, time.time(), list(p))))
+            k += 1
+        token.undeclare()
+        return 0
+    finally:
+        session.close()
