@@ -97,7 +97,8 @@ def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, tim
         t_state = k * period                   # the simulated time the plant state is at
         ticks = late = skipped = sent = substeps = 0
         rejected_other = 0
-        log(i, f"running as pid {os.getpid()}: {len(links)} neighbours, {net.rate_hz:g} Hz, first tick {k}")
+        subscribed = [keys.coord(j) for j in neighbours] + ([keys.pose(s.spec.target.name)] if target_sub else [])
+        log(i, f"running as pid {os.getpid()}: {net.rate_hz:g} Hz from tick {k}; subscribes to: {' '.join(subscribed)}")
         while stop.wait_until(epoch + k * period_wall):
             now = time.time()
             lateness = now - (epoch + k * period_wall)

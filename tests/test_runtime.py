@@ -1,0 +1,246 @@
+"""The distributed runtime with real processes, a real Zenoh router and real Rerun files."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import msgspec
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from runtime_helpers import DGVF, Processes, dgvf_run, processes_with, run_env, wait_until
+
+pytestmark = pytest.mark.slow
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def experiment(tmp_path_factory):
+    """paper-experiment-circle (5 robots, a moving target) in `dgvf run`, 30 s."""
+    out = tmp_path_factory.mktemp("experiment")
+    env = run_env()
+    proc, summary = dgvf_run(["paper-experiment-circle", "--duration", "30"], out, env, timeout=300)
+    leftovers = processes_with(env)
+    return proc, summary, out, leftovers
+
+
+def test_experiment_converges_with_every_robot_its_own_process(experiment):
+    proc, summary, out, leftovers = experiment
+    assert proc.returncode == 0, proc.stderr
+    assert summary["mode"] == "distributed" and summary["robots"] == 5
+    assert summary["converged_at"] is not None, summary
+    assert summary["final"]["path_error_max"] <= 0.01
+    assert max(summary["final"]["coord_error_max"]) <= 0.02
+    pids = summary["processes"]["pids"]
+    agents = {pids[f"agent-{i}"] for i in range(5)}
+    assert len(agents) == 5 and len(set(pids.values())) == len(pids) == 8  # router, monitor, target, 5 agents
+    assert summary["agents"] == {"alive": 5, "restarts": 0, "reporting": 5}
+    assert summary["messages"]["rejected"] == 0 and summary["messages"]["dropped_by_faults"] == 0
+    assert "recording:" in proc.stdout and "summary:" in proc.stdout
+    assert leftovers == []  # no process outlives `dgvf run`
+
+
+def test_recording_holds_the_series_of_every_robot_and_every_edge(experiment):
+    from rerun.chunk import RrdReader
+
+    _, summary, out, _ = experiment
+    chunks = list(RrdReader(str(out / "recording.rrd")).stream())
+    entities = {c.entity_path for c in chunks}
+    assert {"/world/robots", "/world/orbits", "/world/target", "/log"} <= entities
+
+    def rows(entity):
+        batches = [c.to_record_batch() for c in chunks if c.entity_path == entity and not c.is_static]
+        tbl = pa.Table.from_batches(batches).sort_by("sim_time")
+        return np.array(tbl.column("Scalars:scalars").to_pylist(), dtype=float)
+
+    def names(entity):
+        for c in chunks:
+            if c.entity_path == entity and c.is_static:
+                cols = [n for n in c.to_record_batch().schema.names if n.endswith(":names")]
+                if cols:
+                    return c.to_record_batch().column(cols[0]).to_pylist()[0]
+        return None
+
+    path = rows("/errors/path")
+    assert path.shape[1] == 5 and len(path) >= 100  # 5 Hz for 30 s
+    assert names("/errors/path") == [f"robot {i}" for i in range(5)]
+    assert path[-1].max() == pytest.approx(summary["final"]["path_error_max"], rel=1e-9)
+    edges = ["0-1", "0-4", "1-2", "2-3", "3-4"]
+    for m in ("w1", "w2"):
+        coord = rows(f"/errors/coord/{m}")
+        assert coord.shape[1] == len(edges)
+        assert names(f"/errors/coord/{m}") == [f"{m} {e}" for e in edges]
+    assert rows("/errors/coord/w2")[-1].max() <= 0.02
+    assert rows("/errors/coord/w2")[0].max() > 0.1  # the errors start large: it converged
+
+
+def test_enclosing_converges_in_3d(tmp_path):
+    env = run_env()
+    proc, summary = dgvf_run(["paper-enclosing", "--duration", "45"], tmp_path, env, timeout=400)
+    assert proc.returncode == 0, proc.stderr
+    assert summary["robots"] == 10 and summary["agents"]["reporting"] == 10
+    assert summary["converged_at"] is not None, summary
+    assert summary["final"]["path_error_max"] <= 0.05
+    assert max(summary["final"]["coord_error_max"]) <= 0.01
+    assert processes_with(env) == []
+
+
+def test_delay_and_loss_are_injected_and_the_experiment_still_converges(tmp_path):
+    env = run_env()
+    proc, summary = dgvf_run(["paper-experiment-circle", "--duration", "30", "--delay-ms", "100",
+                              "--jitter-ms", "20", "--loss-pct", "20"], tmp_path, env, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert summary["converged_at"] is not None, summary
+    assert summary["final"]["path_error_max"] <= 0.01
+    assert max(summary["final"]["coord_error_max"]) <= 0.02
+    m = summary["messages"]
+    assert 0.17 < m["dropped_by_faults"] / m["received"] < 0.23
+    assert 100.0 <= m["latency_ms"]["p50"] <= 200.0  # 100 +- 20 ms, then held until a tick
+    assert processes_with(env) == []
+
+
+def start_swarm(tmp_path: Path, procs: Processes, scenario: str, extra: list[str] = ()):
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    procs.start(["router", "--listen", endpoint], tmp_path / "router.log")
+    assert wait_until(lambda: socket.socket().connect_ex(("127.0.0.1", port)) == 0, 10)
+    epoch = time.time() + 4.0
+    common = ["--scenario", scenario, "--connect", endpoint, "--epoch", repr(epoch), *extra]
+    procs.start(["target", *common], tmp_path / "target.log")
+    for i in range(5):
+        procs.start(["agent", "--id", str(i), *common], tmp_path / f"agent-{i}.log")
+    return endpoint, epoch, common
+
+
+def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
+    """Everything on the swarm's keys, read off the network by an outside session."""
+    import zenoh
+    from zenoh.handlers import FifoChannel
+
+    from dgvf.net import open_session
+    from dgvf.scenario.build import load
+
+    s = load("paper-experiment-circle")
+    procs = Processes(run_env())
+    try:
+        endpoint, epoch, _ = start_swarm(tmp_path, procs, "paper-experiment-circle")
+        session = open_session("client", [endpoint])
+        try:
+            sub = session.declare_subscriber(f"dgvf/{s.name}/**", FifoChannel(1 << 16))
+            time.sleep(max(0.0, epoch - time.time()) + 4.0)
+            samples = []
+            while (x := sub.try_recv()) is not None:
+                samples.append((str(x.key_expr), x.payload.to_bytes()))
+        finally:
+            session.close()
+    finally:
+        procs.stop()
+    kinds = {}
+    for key, payload in samples:
+        kinds.setdefault(key.split("/")[-1], []).append((key, payload))
+    assert set(kinds) == {"coord", "state", "stats", "pose"}
+    assert len(kinds["coord"]) > 5 * 30 * 3  # 5 agents at 30 Hz for ~4 s
+    for key, payload in kinds["coord"]:
+        assert len(payload) < 64
+        fields = msgspec.msgpack.decode(payload)
+        assert [type(f) for f in fields] == [int, int, int, float, float, float, float]
+        version, sender, seq, t_sim, t_wall, w1, w2 = fields
+        assert key == f"dgvf/{s.name}/agent/{sender}/coord" and version == 1 and seq >= 0
+    # What each agent listens to: its graph neighbours' coordination keys and the target's pose.
+    for i in range(5):
+        line = next(x for x in (tmp_path / f"agent-{i}.log").read_text().splitlines() if "subscribes to:" in x)
+        keys = line.split("subscribes to:")[1].split()
+        expected = [f"dgvf/{s.name}/agent/{j}/coord" for j in s.graph.neighbours[i]]
+        assert keys == expected + [f"dgvf/{s.name}/target/target/pose"]
+
+
+def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(tmp_path):
+    procs = Processes(run_env())
+    try:
+        endpoint, epoch, common = start_swarm(tmp_path, procs, "paper-experiment-circle")
+        first = procs.start(["monitor", *common, "--no-status", "--summary", str(tmp_path / "first.json")],
+                            tmp_path / "monitor-1.log")
+        time.sleep(max(0.0, epoch - time.time()) + 6.0)
+        first.send_signal(signal.SIGKILL)
+        first.wait(5)
+        time.sleep(2.0)
+        second = procs.start(["monitor", *common, "--no-status", "--until", "20",
+                              "--summary", str(tmp_path / "second.json"),
+                              "--record", str(tmp_path / "second.rrd")], tmp_path / "monitor-2.log")
+        assert second.wait(60) == 0
+        summary = json.loads((tmp_path / "second.json").read_text())
+    finally:
+        procs.stop()
+    assert summary["agents"]["restarts"] == 0 and summary["agents"]["reporting"] == 5
+    assert summary["sim_time"] >= 20.0
+    assert summary["final"]["path_error_max"] <= 0.005
+    ticks = summary["messages"]["ticks"]
+    assert ticks["skipped"] == 0 and ticks["on_time_pct"] > 99.0  # the agents never noticed
+    for i in range(5):
+        log = (tmp_path / f"agent-{i}.log").read_text()
+        assert log.count("running as pid") == 1  # never restarted
+
+
+def test_no_process_is_left_after_an_interrupt(tmp_path):
+    env = run_env()
+    launcher = subprocess.Popen([*DGVF, "run", "paper-experiment-circle", "--out", str(tmp_path)],
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert wait_until(lambda: len(processes_with(env)) >= 9, 60)  # launcher + router, monitor, target, 5 agents
+        time.sleep(2.0)
+        launcher.send_signal(signal.SIGINT)
+        assert launcher.wait(30) == 130
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait()
+    assert wait_until(lambda: processes_with(env) == [], 10), processes_with(env)
+
+
+def test_a_dead_child_is_reported_and_nothing_is_left(tmp_path):
+    env = run_env()
+    launcher = subprocess.Popen([*DGVF, "run", "paper-experiment-circle", "--duration", "12", "--out",
+                                 str(tmp_path)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert wait_until(lambda: (tmp_path / "logs" / "agent-2.log").exists()
+                          and "running as pid" in (tmp_path / "logs" / "agent-2.log").read_text(), 60)
+        pid = int((tmp_path / "logs" / "agent-2.log").read_text().split("running as pid ")[1].split(":")[0])
+        time.sleep(2.0)
+        subprocess.run(["kill", "-9", str(pid)], check=True)
+        out, err = launcher.communicate(timeout=120)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait()
+    assert launcher.returncode == 0, err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert any("agent-2" in e and "-9" in e for e in summary["processes"]["exited_early"]), summary["processes"]
+    assert b"agent-2" in err
+    assert summary["agents"]["alive"] == 4
+    assert any(e["text"] == "agent 2 lost" for e in summary["events"])
+    assert wait_until(lambda: processes_with(env) == [], 10), processes_with(env)
+
+
+def test_children_exit_when_the_launcher_is_killed(tmp_path):
+    env = run_env()
+    launcher = subprocess.Popen([*DGVF, "run", "paper-experiment-circle", "--out", str(tmp_path)],
+                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_until(lambda: len(processes_with(env)) >= 9, 60)
+        launcher.kill()
+        launcher.wait()
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+    assert wait_until(lambda: processes_with(env) == [], 15), processes_with(env)
