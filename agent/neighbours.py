@@ -39,18 +39,22 @@ class Link:
             if gap <= self.loss_gap_limit:  # longer silences are outages, not losses
                 self.lost += gap
         self.max_seq = max(self.max_seq, msg.seq)
-        times = self.impairment.admit(now) if self.impairment is not None else [now]
-        for t in times:
+        if self.impairment is None:  # no injected faults: usable at once
+            self._use(msg, now)
+            return
+        for t in self.impairment.admit(now):
             heapq.heappush(self._pending, (t, next(self._order), msg))
+
+    def _use(self, msg: Coord, now: float) -> None:
+        if self.value is None or msg.t_sim > self.value.t_sim:
+            self.value = msg
+            self.latency[latency_bin((now - msg.t_wall) * 1000.0)] += 1
+        elif msg.t_sim < self.value.t_sim:
+            self.stale += 1
 
     def release(self, now: float) -> None:
         while self._pending and self._pending[0][0] <= now:
-            _, _, msg = heapq.heappop(self._pending)
-            if self.value is None or msg.t_sim > self.value.t_sim:
-                self.value = msg
-                self.latency[latency_bin((now - msg.t_wall) * 1000.0)] += 1
-            elif msg.t_sim < self.value.t_sim:
-                self.stale += 1
+            self._use(heapq.heappop(self._pending)[2], now)
 
     def fresh(self, t_sim: float, timeout: float) -> bool:
         return self.value is not None and t_sim - self.value.t_sim <= timeout
@@ -81,6 +85,17 @@ class NeighbourTable:
     @property
     def active(self) -> int:
         return len(self._active)
+
+    def sums_at(self, t_sim: float) -> tuple[int, float, float]:
+        """(d, S1, S2): the neighbours in the sum and sum_j (w_m,j(t) - w*_m,j), predicted to t_sim."""
+        s1, s2 = self.speeds if self.predict else (0.0, 0.0)
+        S1 = S2 = 0.0
+        for link in self._active:
+            v = link.value
+            age = t_sim - v.t_sim
+            S1 += v.w1 + s1 * age - link.ref[0]
+            S2 += v.w2 + s2 * age - link.ref[1]
+        return len(self._active), S1, S2
 
     def values_at(self, t_sim: float) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
         """[(w1_j(t), w1*_j)], [(w2_j(t), w2*_j)] for the active neighbours, predicted to t_sim.

@@ -7,9 +7,12 @@ send v and omega; the field and the virtual coordinates stay as they are here.
 
 from __future__ import annotations
 
+import math
+
 from dgvf.backend import SCALAR
 from dgvf.field import coordination
-from dgvf.integrate import make_stepper
+from dgvf.integrate import Stepper, make_stepper
+from dgvf.scalar_step import ScalarSplitStep
 from dgvf.scenario.build import Scenario
 
 
@@ -26,6 +29,14 @@ class ClosedLoop:
         self.kc = (g.kc1, g.kc2)
         dyn = self.dyn
         implicit = dyn.model.x_implicit
+        h0 = min(1e-3, ig.max_step)
+        if implicit and dyn.model.v_max == math.inf:
+            # The fused scalar split step: the same arithmetic, ~4x faster (dgvf/scalar_step.py).
+            fused = ScalarSplitStep(dyn, self.ref, ig.atol, ig.rtol)
+            fused.neighbours = table.sums_at
+            fused.target = self._target
+            self.stepper = Stepper(fused, lambda y, est, err: err, order=1, h=h0, h_max=ig.max_step)
+            return
         rates = dyn.relaxation_rates if implicit else dyn.rates
         self.stepper = make_stepper(
             implicit,
@@ -33,7 +44,7 @@ class ClosedLoop:
             lambda t, y: rates(y, *self.coordination(t, y), self._target(t), SCALAR),
             lambda y, fld, a: dyn.solver(fld, self.table.active, a, SCALAR),
             lambda y, est, fld: dyn.step_error(y, est, fld, ig.atol, ig.rtol, SCALAR),
-            h=min(1e-3, ig.max_step), h_max=ig.max_step)
+            h=h0, h_max=ig.max_step)
 
     def _target(self, t):
         return None if self.target is None else self.target(t)

@@ -8,6 +8,7 @@ callbacks, which would each take the GIL per message).
 
 from __future__ import annotations
 
+import gc
 import sys
 import time
 from pathlib import Path
@@ -87,6 +88,7 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
         alive = session.liveliness().declare_subscriber(keys.alive_all, FifoChannel(1 << 12), history=True)
         last_summary = time.monotonic()
         finished = False
+        gc.freeze()  # start-up objects never die
         while not stop.stopped and not finished:
             stop.wait_until(time.time() + 0.05)
             while (sample := alive.try_recv()) is not None:

@@ -199,8 +199,9 @@ class Observer:
             "sent": sent, "received": received, "lost": lost, "rejected": rejected,
             "dropped_by_faults": dropped, "duplicated": duplicated, "stale": stale,
             "latency_ms": _quantiles(latency), "information_age_ms": _quantiles(age),
+            # a deadline is on time if its tick started within half a period; skipped ones were not
             "ticks": {"total": ticks, "late": late, "skipped": skipped,
-                      "on_time_pct": round(100.0 * (ticks - late) / ticks, 3) if ticks else None},
+                      "on_time_pct": round(100.0 * (ticks - late) / (ticks + skipped), 3) if ticks else None},
             "rejected_at_monitor": dict(self.validator.rejected),
             "links": links,
         }

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Set up (see setup.sh) and run the main job: a paper scenario, figures and a summary in ./out.
+# Set up (see setup.sh) and run the main job: a paper scenario with every robot its own process
+# (router, target, 5 agents, monitor), ending with the summary and the path of the Rerun recording.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
 SCENARIO="${1:-paper-experiment-circle}"
-mkdir -p out
-.venv/bin/dgvf sim "$SCENARIO" --plot "out/$SCENARIO" --summary "out/$SCENARIO/summary.json"
+exec .venv/bin/dgvf run "$SCENARIO" --out "out/$SCENARIO"

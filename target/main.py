@@ -6,6 +6,7 @@ seeded measurement noise: the same stream the simulator feeds its robots.
 
 from __future__ import annotations
 
+import gc
 import math
 import random
 import sys
@@ -44,6 +45,7 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
         # The noise stream is sequential in k: draw (and drop) the samples before a late start.
         for _ in range(k * s.n if spec.noise_std > 0 else 0):
             noise.gauss(0.0, spec.noise_std)
+        gc.freeze()  # start-up objects never die
         while stop.wait_until(epoch + k * period_wall):
             behind = time.time() - (epoch + k * period_wall)
             if behind > period_wall:  # skip what cannot be sent in time, keeping the noise stream

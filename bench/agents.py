@@ -1,0 +1,213 @@
+"""dgvf's agent processes on this machine against bare zenoh-python agents, in one run.
+
+    python bench/agents.py [--sizes 10 20 40 82] [--rates 25 50] [--window 15] [--rounds 2]
+
+For each fleet size N and rate, alternately (``--rounds`` times; medians are reported):
+- bare: N bench/bare_agent.py processes (put 32 bytes, poll two ring neighbours) and a router;
+- dgvf: N `dgvf agent` processes of bench/ring-fleet.toml (a ring, so two neighbours too), a
+  router, and `dgvf monitor` (summary only);
+and finally paper-formation's 82 agents (six neighbours each) at 25 Hz.
+
+Measured over a steady window after a warm-up: the machine's busy fraction from /proc/stat
+deltas (notes/measuring.md: per-process accounting is inflated for processes that wake often),
+CPU per agent tick, ticks on time (started within half a period of their deadline), the
+information age of neighbour values (p50, p99), and memory per agent (RSS and PSS).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+DGVF = [sys.executable, "-m", "dgvf.cli"]
+
+
+def cpu_times() -> tuple[float, float]:
+    """(busy, total) jiffies over all cores."""
+    fields = [float(v) for v in open("/proc/stat").readline().split()[1:]]
+    idle = fields[3] + fields[4]
+    return sum(fields) - idle, sum(fields)
+
+
+def proc_cpu(pid: int) -> float:
+    """utime + stime of one process, seconds (used only for the monitor's share)."""
+    try:
+        parts = open(f"/proc/{pid}/stat").read().rsplit(") ", 1)[1].split()
+        return (float(parts[11]) + float(parts[12])) / os.sysconf("SC_CLK_TCK")
+    except OSError:
+        return 0.0
+
+
+def memory_mb(pids: list[int]) -> tuple[float, float]:
+    rss, pss = [], []
+    for pid in pids:
+        try:
+            for line in open(f"/proc/{pid}/smaps_rollup"):
+                if line.startswith("Rss:"):
+                    rss.append(float(line.split()[1]) / 1024)
+                elif line.startswith("Pss:"):
+                    pss.append(float(line.split()[1]) / 1024)
+        except OSError:
+            continue
+    return (statistics.median(rss) if rss else float("nan"), statistics.median(pss) if pss else float("nan"))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_router(log: Path):
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    fh = open(log, "wb")
+    router = subprocess.Popen([*DGVF, "router", "--listen", endpoint], stdout=fh, stderr=subprocess.STDOUT)
+    deadline = time.time() + 20
+    while time.time() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return router, endpoint
+        time.sleep(0.05)
+    raise RuntimeError("router did not start")
+
+
+def stop_all(procs) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(15)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def window(start: float, seconds: float, extra_pid: int | None = None):
+    """Machine busy fraction (and one process's CPU seconds) over [start, start + seconds]."""
+    time.sleep(max(0.0, start - time.time()))
+    b0, t0 = cpu_times()
+    p0 = proc_cpu(extra_pid) if extra_pid else 0.0
+    time.sleep(seconds)
+    b1, t1 = cpu_times()
+    p1 = proc_cpu(extra_pid) if extra_pid else 0.0
+    ncpu = os.cpu_count() or 1
+    wall = (t1 - t0) / ncpu / os.sysconf("SC_CLK_TCK")
+    return (b1 - b0) / (t1 - t0), (p1 - p0) / wall if wall > 0 else 0.0
+
+
+def quantiles(values: list[float]) -> tuple[float, float]:
+    if not values:
+        return float("nan"), float("nan")
+    v = sorted(values)
+    return v[len(v) // 2], v[min(len(v) - 1, int(0.99 * len(v)))]
+
+
+def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path) -> dict:
+    router, endpoint = start_router(tmp / "bare-router.log")
+    epoch = time.time() + 3.0 + 0.06 * n
+    duration = warmup + seconds + 2.0
+    agents = [subprocess.Popen([sys.executable, str(HERE / "bare_agent.py"), str(i), str(n), str(rate),
+                                endpoint, repr(epoch), repr(duration)], stdout=subprocess.PIPE)
+              for i in range(n)]
+    try:
+        busy, _ = window(epoch + warmup, seconds)
+        rss, pss = memory_mb([p.pid for p in agents])
+        results = [json.loads(p.communicate(timeout=60)[0]) for p in agents]
+    finally:
+        stop_all([*agents, router])
+    ticks = sum(r["ticks"] for r in results)
+    late = sum(r["late"] for r in results)
+    ages = [a * 1000 for r in results for a in r["ages"]]
+    p50, p99 = quantiles(ages)
+    ncpu = os.cpu_count() or 1
+    return {"busy": busy, "ms_per_tick": busy * ncpu / (n * rate) * 1000, "on_time": 100 * (ticks - late) / ticks,
+            "age_p50": p50, "age_p99": p99, "rss": rss, "pss": pss}
+
+
+def run_dgvf(n: int, rate: float, warmup: float, seconds: float, tmp: Path, scenario: str,
+             overrides: list[str]) -> dict:
+    router, endpoint = start_router(tmp / "dgvf-router.log")
+    epoch = time.time() + 4.0 + 0.25 * n  # every agent process must be up by then
+    T = (warmup + seconds + 2.0)
+    sets = []
+    for o in [*overrides, f"network.rate_hz={rate}", f"duration={T}"]:
+        sets += ["--set", o]
+    common = ["--scenario", scenario, "--connect", endpoint, "--epoch", repr(epoch), *sets]
+    summary = tmp / f"summary-{n}-{rate}.json"
+    monitor = subprocess.Popen([*DGVF, "monitor", *common, "--no-status", "--until", repr(T), "--summary",
+                                str(summary)], stdout=subprocess.DEVNULL, stderr=open(tmp / "monitor.log", "wb"))
+    agents = [subprocess.Popen([*DGVF, "agent", "--id", str(i), *common], stdout=subprocess.DEVNULL,
+                               stderr=open(tmp / f"agent-{i}.log", "wb")) for i in range(n)]
+    try:
+        busy, monitor_share = window(epoch + warmup, seconds, monitor.pid)
+        rss, pss = memory_mb([p.pid for p in agents])
+        monitor.wait(timeout=T + 60)
+        data = json.loads(summary.read_text())
+    finally:
+        stop_all([*agents, monitor, router])
+    late_starts = [i for i in range(n) if "first tick 0" not in (tmp / f"agent-{i}.log").read_text()]
+    m = data["messages"]
+    ncpu = os.cpu_count() or 1
+    return {"busy": busy, "ms_per_tick": busy * ncpu / (n * rate) * 1000,
+            "agents_ms_per_tick": max(0.0, busy * ncpu - monitor_share) / (n * rate) * 1000,
+            "on_time": m["ticks"]["on_time_pct"], "skipped": m["ticks"]["skipped"],
+            "age_p50": m["information_age_ms"]["p50"], "age_p99": m["information_age_ms"]["p99"],
+            "rss": rss, "pss": pss, "late_starts": len(late_starts),
+            "path_error": data["final"]["path_error_max"]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 40, 82])
+    ap.add_argument("--rates", type=float, nargs="+", default=[25.0, 50.0])
+    ap.add_argument("--window", type=float, default=15.0)
+    ap.add_argument("--warmup", type=float, default=5.0)
+    ap.add_argument("--rounds", type=int, default=2, help="alternations of bare and dgvf per configuration")
+    ap.add_argument("--no-formation", action="store_true")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="dgvf-bench-"))
+    print(f"# {os.cpu_count()} cores; window {args.window:g} s after {args.warmup:g} s warm-up; "
+          f"machine busy from /proc/stat; logs in {tmp}", flush=True)
+    print("| N | rate | bare: busy | bare: ms CPU/tick | dgvf: busy | dgvf: ms CPU/tick (agents only) | "
+          "ratio | bare on time | dgvf on time | bare age p50/p99 (ms) | dgvf age p50/p99 (ms) | "
+          "dgvf RSS / PSS per agent (MB) | bare RSS / PSS (MB) |", flush=True)
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
+    ring = str(HERE / "ring-fleet.toml")
+    def median(runs):
+        return {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+
+    for rate in args.rates:
+        for n in args.sizes:
+            bares, dgvfs = [], []
+            for _ in range(args.rounds):  # alternate, so drifts in the machine's load hit both
+                bares.append(run_bare(n, rate, args.warmup, args.window, tmp))
+                dgvfs.append(run_dgvf(n, rate, args.warmup, args.window, tmp, ring, [f"groups[0].count={n}"]))
+            b, d = median(bares), median(dgvfs)
+            print(f"| {n} | {rate:g} Hz | {100 * b['busy']:.0f} % | {b['ms_per_tick']:.3f} | {100 * d['busy']:.0f} % | "
+                  f"{d['ms_per_tick']:.3f} ({d['agents_ms_per_tick']:.3f}) | {d['agents_ms_per_tick'] / b['ms_per_tick']:.2f} | "
+                  f"{b['on_time']:.2f} % | {d['on_time']:.2f} % | {b['age_p50']:.0f} / {b['age_p99']:.0f} | "
+                  f"{d['age_p50']:.0f} / {d['age_p99']:.0f} | {d['rss']:.1f} / {d['pss']:.1f} | "
+                  f"{b['rss']:.1f} / {b['pss']:.1f} |", flush=True)
+    if not args.no_formation:
+        d = run_dgvf(82, 25.0, args.warmup, args.window, tmp, "paper-formation", [])
+        print(f"\npaper-formation, 82 agents (6 neighbours each) at 25 Hz: machine busy {100 * d['busy']:.0f} %, "
+              f"{d['ms_per_tick']:.3f} ms CPU per agent tick ({d['agents_ms_per_tick']:.3f} without the monitor), "
+              f"ticks on time {d['on_time']:.2f} % ({d['skipped']} skipped), information age p50 {d['age_p50']:.0f} ms, "
+              f"p99 {d['age_p99']:.0f} ms, RSS / PSS per agent {d['rss']:.1f} / {d['pss']:.1f} MB, "
+              f"final path error {d['path_error']:.2e} m", flush=True)
+
+
+if __name__ == "__main__":
+    main()
