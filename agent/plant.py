@@ -28,7 +28,7 @@ class ClosedLoop:
         g = scenario.spec.gains
         self.kc = (g.kc1, g.kc2)
         dyn = self.dyn
-        implicit = dyn.model.x_implicit
+        implicit = dyn.model.exact_transport
         h0 = min(1e-3, ig.max_step)
         if implicit and dyn.model.v_max == math.inf:
             # The fused scalar split step: the same arithmetic, ~4x faster (dgvf/scalar_step.py).

@@ -6,10 +6,11 @@ For each fleet size N and rate, alternately (``--rounds`` times; medians are rep
 - bare: N bench/bare_agent.py processes (put 32 bytes, poll two ring neighbours) and a router;
 - dgvf: N `dgvf agent` processes of bench/ring-fleet.toml (a ring, so two neighbours too), a
   router, and `dgvf monitor` (summary only);
-and finally paper-formation's 82 agents (six neighbours each) at 25 Hz.
+and finally paper-formation's 82 agents (a circulant graph, four neighbours each) at 25 Hz.
 
 Measured over a steady window after a warm-up: the machine's busy fraction from /proc/stat
-deltas (notes/measuring.md: per-process accounting is inflated for processes that wake often),
+deltas without steal time (notes/measuring.md: per-process accounting is inflated for processes
+that wake often),
 CPU per agent tick, ticks on time (started within half a period of their deadline), the
 information age of neighbour values (p50, p99), and memory per agent (RSS and PSS).
 """
@@ -33,10 +34,14 @@ DGVF = [sys.executable, "-m", "dgvf.cli"]
 
 
 def cpu_times() -> tuple[float, float]:
-    """(busy, total) jiffies over all cores."""
-    fields = [float(v) for v in open("/proc/stat").readline().split()[1:]]
-    idle = fields[3] + fields[4]
-    return sum(fields) - idle, sum(fields)
+    """(busy, total) jiffies over all cores.
+
+    Busy is user + nice + system + irq + softirq. Steal (time the hypervisor gave to other
+    tenants) and idle/iowait are not busy; counting steal doubled the noise on this machine.
+    """
+    user, nice, system, idle, iowait, irq, softirq, steal = (float(v) for v in open("/proc/stat").readline().split()[1:9])
+    busy = user + nice + system + irq + softirq
+    return busy, busy + idle + iowait + steal
 
 
 def proc_cpu(pid: int) -> float:
@@ -202,7 +207,7 @@ def main() -> None:
                   f"{b['rss']:.1f} / {b['pss']:.1f} |", flush=True)
     if not args.no_formation:
         d = run_dgvf(82, 25.0, args.warmup, args.window, tmp, "paper-formation", [])
-        print(f"\npaper-formation, 82 agents (6 neighbours each) at 25 Hz: machine busy {100 * d['busy']:.0f} %, "
+        print(f"\npaper-formation, 82 agents (4 neighbours each) at 25 Hz: machine busy {100 * d['busy']:.0f} %, "
               f"{d['ms_per_tick']:.3f} ms CPU per agent tick ({d['agents_ms_per_tick']:.3f} without the monitor), "
               f"ticks on time {d['on_time']:.2f} % ({d['skipped']} skipped), information age p50 {d['age_p50']:.0f} ms, "
               f"p99 {d['age_p99']:.0f} ms, RSS / PSS per agent {d['rss']:.1f} / {d['pss']:.1f} MB, "

@@ -30,7 +30,9 @@ _TINY = 1e-12
 class SingleIntegrator:
     v_max: float = math.inf  # m/s, saturation of |x'|
 
-    x_implicit = True  # x' = chi_x, so W keeps the x rows (see Dynamics.solver)
+    # x' = chi_x: on the path the feed-forward's flow is known exactly (Dynamics.transport), and
+    # the rest is the stiff relaxation solved implicitly (dgvf.integrate.split_step)
+    exact_transport = True
 
     def motion(self, x, theta, fld: Field, dw1, dw2, v_ff, k, speeds, xp):
         chi = fld.chi_x
@@ -49,7 +51,7 @@ class Unicycle:
     omega_max: float = math.inf               # rad/s
     climb_max: float = math.inf               # m/s, |z'| in 3D
 
-    x_implicit = False  # x' follows the heading, not chi_x: W keeps only the w and theta rows
+    exact_transport = False  # x' follows the heading, not chi_x: integrated explicitly (dopri_step)
 
     def motion(self, x, theta, fld: Field, dw1, dw2, v_ff, k, speeds, xp):
         n = len(x)
@@ -134,7 +136,7 @@ class Dynamics:
         flow is known: w += w*' dt and x += f(w1 + w1*' dt) - f(w1) + g(w2 + w2*' dt) - g(w2)
         + v_ff dt. Moving robots along it exactly keeps phi unchanged at any step size.
         """
-        if not self.model.x_implicit:
+        if not self.model.exact_transport:
             return state
         n = self.n
         w1, w2 = state[n + 1], state[n + 2]
@@ -155,7 +157,7 @@ class Dynamics:
         Zero on the path with coordination met, so the implicit step has nothing to get wrong there.
         """
         F, fld = self.rates(state, c1, c2, target, xp)
-        if not self.model.x_implicit:
+        if not self.model.exact_transport:
             return F, fld
         n = self.n
         v = self._v_ff(target)
@@ -173,7 +175,7 @@ class Dynamics:
         indefinite. The Schur complement on (w1, w2) is 2x2 and symmetric positive definite, so
         the solve is closed-form, elementwise over robots, and never singular.
         """
-        if not self.model.x_implicit:
+        if not self.model.exact_transport:
             raise ValueError("the implicit relaxation step is for single integrators")
         n = self.n
         k = self.k
@@ -197,7 +199,8 @@ class Dynamics:
         return solve
 
     def step_error(self, y: tuple, est: tuple, fld: Field, atol: float, rtol: float, xp):
-        """Scaled local error per robot (<= 1 is acceptable) from the ROS2 estimate ``est``.
+        """Scaled local error per robot (<= 1 is acceptable) from a step's error estimate ``est``
+        (the embedded ROS2 or Dormand-Prince difference of dgvf.integrate).
 
         Measured in metres where it matters, against atol + rtol |phi| (loose while a robot is
         far from its path, tight once it is on it): the change of the path error
@@ -207,7 +210,7 @@ class Dynamics:
         n = self.n
         e_w1, e_w2 = est[n + 1], est[n + 2]
         err = e_w1 * e_w1 + e_w2 * e_w2
-        if not self.model.x_implicit:
+        if not self.model.exact_transport:
             cx, cy = fld.chi_x[0], fld.chi_x[1]
             e_theta = est[n] / self.model.k_theta
             err = err + e_theta * e_theta * (cx * cx + cy * cy)

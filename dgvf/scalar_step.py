@@ -24,7 +24,7 @@ class ScalarSplitStep:
     """``step(t, y, h) -> (y+, est, y_mid, err)`` for Stepper, with ``err`` already scaled."""
 
     def __init__(self, dyn: Dynamics, ref: tuple[float, float], atol: float, rtol: float):
-        if not dyn.model.x_implicit or dyn.model.v_max < math.inf:
+        if not dyn.model.exact_transport or dyn.model.v_max < math.inf:
             raise ValueError("the fused step is for single integrators without a speed limit")
         self.dyn = dyn
         self.n = dyn.n

@@ -119,7 +119,7 @@ class Simulation:
         self.blocks = merge_groups(scenario)
         self.slices = [b.slice for b in self.blocks]
         # Split ROS2 when every robot is a single integrator; Dormand-Prince otherwise.
-        self.implicit = all(g.dynamics.model.x_implicit for g in scenario.groups)
+        self.implicit = all(g.dynamics.model.exact_transport for g in scenario.groups)
         self.motion = scenario.target_motion
         self.estimator = None
         tracking = [g.tracking for g in scenario.groups if g.tracking is not None]

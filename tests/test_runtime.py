@@ -81,8 +81,11 @@ def test_recording_holds_the_series_of_every_robot_and_every_edge(experiment):
         coord = rows(f"/errors/coord/{m}")
         assert coord.shape[1] == len(edges)
         assert names(f"/errors/coord/{m}") == [f"{m} {e}" for e in edges]
-    assert rows("/errors/coord/w2")[-1].max() <= 0.02
-    assert rows("/errors/coord/w2")[0].max() > 0.1  # the errors start large: it converged
+    # a sample taken before both ends of an edge reported holds nan for it (a gap in the plot)
+    w2 = rows("/errors/coord/w2")
+    w2 = w2[np.isfinite(w2).any(axis=1)]
+    assert np.nanmax(w2[-1]) <= 0.02
+    assert np.nanmax(w2[0]) > 0.1  # the errors start large: it converged
 
 
 def test_enclosing_converges_in_3d(tmp_path):

@@ -58,7 +58,7 @@ def analyse(s: Scenario) -> Report:
                         f"path-error rate up to {rate:.3g}/s"))
     r.facts.append(("stiffness", f"explicit Euler would need dt < {2 / worst_rate:.3g} s; "
                     "dgvf integrates with an error-controlled stable scheme (dgvf.integrate)"))
-    explicit = not all(g.dynamics.model.x_implicit for g in s.groups)
+    explicit = not all(g.dynamics.model.exact_transport for g in s.groups)
     ig = spec.integration
     if explicit and ig.max_step > 3.3 / worst_rate:
         r.warnings.append(
