@@ -56,7 +56,7 @@ class Agent:
             self.links.append(Link(j, (s.w1_ref[j], s.w2_ref[j]), imp,
                                    loss_gap_limit=max(1, math.ceil(net.neighbour_timeout * net.rate_hz))))
         self.table = NeighbourTable(self.links, (s.spec.speeds.w1, s.spec.speeds.w2),
-                                    net.neighbour_timeout, net.prediction == "nominal")
+                                    net.neighbour_timeout, net.prediction == "nominal", self.period)
         self.estimator = None
         target_fn = None
         tracking = s.group_of(i).tracking

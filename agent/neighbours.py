@@ -11,7 +11,7 @@ import heapq
 import itertools
 
 from dgvf.faults import LinkImpairment
-from dgvf.protocol import Coord, LinkStats, empty_histogram, latency_bin
+from dgvf.protocol import Coord, LinkStats, age_bin, empty_age_histogram, empty_histogram, latency_bin
 
 
 class Link:
@@ -29,7 +29,7 @@ class Link:
         self.max_seq = -1
         self.received = self.lost = self.rejected = self.stale = 0
         self.latency = empty_histogram()
-        self.age = empty_histogram()
+        self.age = empty_age_histogram()
 
     def arrive(self, msg: Coord, now: float) -> None:
         """A decoded message from the network at wall time ``now``."""
@@ -67,8 +67,10 @@ class Link:
 
 
 class NeighbourTable:
-    def __init__(self, links: list[Link], speeds: tuple[float, float], timeout: float, predict: bool):
+    def __init__(self, links: list[Link], speeds: tuple[float, float], timeout: float, predict: bool,
+                 period: float):
         self.links = {link.sender: link for link in links}
+        self.period = period  # simulated seconds per tick: information age is counted in periods
         self.speeds = speeds
         self.timeout = timeout
         self.predict = predict
@@ -80,7 +82,7 @@ class NeighbourTable:
             link.release(now)
         self._active = [link for link in self.links.values() if link.fresh(t_sim, self.timeout)]
         for link in self._active:
-            link.age[latency_bin((t_sim - link.value.t_sim) * 1000.0)] += 1
+            link.age[age_bin((t_sim - link.value.t_sim) / self.period)] += 1
 
     @property
     def active(self) -> int:

@@ -9,10 +9,17 @@ For each fleet size N and rate, alternately (``--rounds`` times; medians are rep
 and finally paper-formation's 82 agents (a circulant graph, four neighbours each) at 25 Hz.
 
 Measured over a steady window after a warm-up: the machine's busy fraction from /proc/stat
-deltas without steal time (notes/measuring.md: per-process accounting is inflated for processes
-that wake often),
-CPU per agent tick, ticks on time (started within half a period of their deadline), the
-information age of neighbour values (p50, p99), and memory per agent (RSS and PSS).
+deltas without steal time (notes/measuring.md); the agents' CPU per tick from the scheduler's
+own runtime of every thread (/proc/PID/task/*/schedstat); ticks on time (started within half a
+period of their deadline); the information age of neighbour values (p50, p99); memory per agent
+(RSS and PSS).
+
+Why two CPU measures: this kernel accounts /proc/stat (and utime/stime) by sampling the task
+running at each 4 ms timer tick (CONFIG_TICK_CPU_ACCOUNTING, HZ = 250). Agents all wake on one
+20 or 40 ms grid, a multiple of the tick, so a small fleet's burst of work can sit between
+samples run after run (or on them): 10 agents at 50 Hz read 1 % to 8 % busy in different runs.
+The scheduler's runtime is kept in nanoseconds at every switch and does not alias; the ratio
+of dgvf to bare uses it.
 """
 
 from __future__ import annotations
@@ -42,6 +49,18 @@ def cpu_times() -> tuple[float, float]:
     user, nice, system, idle, iowait, irq, softirq, steal = (float(v) for v in open("/proc/stat").readline().split()[1:9])
     busy = user + nice + system + irq + softirq
     return busy, busy + idle + iowait + steal
+
+
+def sched_cpu(pids: list[int]) -> float:
+    """Seconds on a CPU of every thread of these processes, by the scheduler's clock."""
+    total = 0
+    for pid in pids:
+        for path in Path(f"/proc/{pid}/task").glob("*/schedstat"):
+            try:
+                total += int(path.read_text().split()[0])
+            except (OSError, ValueError, IndexError):  # a thread that just exited
+                pass
+    return total / 1e9
 
 
 def proc_cpu(pid: int) -> float:
@@ -99,17 +118,20 @@ def stop_all(procs) -> None:
             p.wait()
 
 
-def window(start: float, seconds: float, extra_pid: int | None = None):
-    """Machine busy fraction (and one process's CPU seconds) over [start, start + seconds]."""
+def window(start: float, seconds: float, agents: list[int], extra_pid: int | None = None):
+    """Over [start, start + seconds]: the machine's busy fraction, the agents' CPU seconds per
+    second by the scheduler, and one more process's share (tick-accounted, the monitor's)."""
     time.sleep(max(0.0, start - time.time()))
     b0, t0 = cpu_times()
+    s0, w0 = sched_cpu(agents), time.monotonic()
     p0 = proc_cpu(extra_pid) if extra_pid else 0.0
     time.sleep(seconds)
     b1, t1 = cpu_times()
+    s1, w1 = sched_cpu(agents), time.monotonic()
     p1 = proc_cpu(extra_pid) if extra_pid else 0.0
     ncpu = os.cpu_count() or 1
     wall = (t1 - t0) / ncpu / os.sysconf("SC_CLK_TCK")
-    return (b1 - b0) / (t1 - t0), (p1 - p0) / wall if wall > 0 else 0.0
+    return (b1 - b0) / (t1 - t0), (s1 - s0) / (w1 - w0), (p1 - p0) / wall if wall > 0 else 0.0
 
 
 def quantiles(values: list[float]) -> tuple[float, float]:
@@ -127,7 +149,7 @@ def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path) -> d
                                 endpoint, repr(epoch), repr(duration)], stdout=subprocess.PIPE)
               for i in range(n)]
     try:
-        busy, _ = window(epoch + warmup, seconds)
+        busy, sched, _ = window(epoch + warmup, seconds, [p.pid for p in agents])
         rss, pss = memory_mb([p.pid for p in agents])
         results = [json.loads(p.communicate(timeout=60)[0]) for p in agents]
     finally:
@@ -137,7 +159,8 @@ def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path) -> d
     ages = [a * 1000 for r in results for a in r["ages"]]
     p50, p99 = quantiles(ages)
     ncpu = os.cpu_count() or 1
-    return {"busy": busy, "ms_per_tick": busy * ncpu / (n * rate) * 1000, "on_time": 100 * (ticks - late) / ticks,
+    return {"busy": busy, "ms_per_tick": busy * ncpu / (n * rate) * 1000, "sched_ms_per_tick": sched / (n * rate) * 1000,
+            "on_time": 100 * (ticks - late) / ticks,
             "age_p50": p50, "age_p99": p99, "rss": rss, "pss": pss}
 
 
@@ -156,26 +179,34 @@ def run_dgvf(n: int, rate: float, warmup: float, seconds: float, tmp: Path, scen
     agents = [subprocess.Popen([*DGVF, "agent", "--id", str(i), *common], stdout=subprocess.DEVNULL,
                                stderr=open(tmp / f"agent-{i}.log", "wb")) for i in range(n)]
     try:
-        busy, monitor_share = window(epoch + warmup, seconds, monitor.pid)
+        busy, sched, monitor_share = window(epoch + warmup, seconds, [p.pid for p in agents], monitor.pid)
         rss, pss = memory_mb([p.pid for p in agents])
         monitor.wait(timeout=T + 60)
         data = json.loads(summary.read_text())
     finally:
         stop_all([*agents, monitor, router])
-    late_starts = [i for i in range(n) if "first tick 0" not in (tmp / f"agent-{i}.log").read_text()]
+    late_starts = [i for i in range(n) if "from tick 0;" not in (tmp / f"agent-{i}.log").read_text()]
     m = data["messages"]
     ncpu = os.cpu_count() or 1
     return {"busy": busy, "ms_per_tick": busy * ncpu / (n * rate) * 1000,
             "agents_ms_per_tick": max(0.0, busy * ncpu - monitor_share) / (n * rate) * 1000,
+            "sched_ms_per_tick": sched / (n * rate) * 1000,
             "on_time": m["ticks"]["on_time_pct"], "skipped": m["ticks"]["skipped"],
             "age_p50": m["information_age_ms"]["p50"], "age_p99": m["information_age_ms"]["p99"],
             "rss": rss, "pss": pss, "late_starts": len(late_starts),
             "path_error": data["final"]["path_error_max"]}
 
 
+def print_header() -> None:
+    print("| N | rate | machine busy: bare / dgvf | agent ms CPU/tick (scheduler): bare / dgvf | ratio | "
+          "ms CPU/tick (/proc/stat): bare / dgvf agents | on time: bare / dgvf | "
+          "age p50/p99 (ms): bare / dgvf | RSS / PSS per agent (MB): bare / dgvf |", flush=True)
+    print("|---|---|---|---|---|---|---|---|---|", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 40, 82])
+    ap.add_argument("--sizes", type=int, nargs="*", default=[10, 20, 40, 82], help="none: only the formation")
     ap.add_argument("--rates", type=float, nargs="+", default=[25.0, 50.0])
     ap.add_argument("--window", type=float, default=15.0)
     ap.add_argument("--warmup", type=float, default=5.0)
@@ -185,10 +216,8 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="dgvf-bench-"))
     print(f"# {os.cpu_count()} cores; window {args.window:g} s after {args.warmup:g} s warm-up; "
           f"machine busy from /proc/stat; logs in {tmp}", flush=True)
-    print("| N | rate | bare: busy | bare: ms CPU/tick | dgvf: busy | dgvf: ms CPU/tick (agents only) | "
-          "ratio | bare on time | dgvf on time | bare age p50/p99 (ms) | dgvf age p50/p99 (ms) | "
-          "dgvf RSS / PSS per agent (MB) | bare RSS / PSS (MB) |", flush=True)
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
+    if args.sizes:
+        print_header()
     ring = str(HERE / "ring-fleet.toml")
     def median(runs):
         return {k: statistics.median(r[k] for r in runs) for k in runs[0]}
@@ -200,18 +229,21 @@ def main() -> None:
                 bares.append(run_bare(n, rate, args.warmup, args.window, tmp))
                 dgvfs.append(run_dgvf(n, rate, args.warmup, args.window, tmp, ring, [f"groups[0].count={n}"]))
             b, d = median(bares), median(dgvfs)
-            print(f"| {n} | {rate:g} Hz | {100 * b['busy']:.0f} % | {b['ms_per_tick']:.3f} | {100 * d['busy']:.0f} % | "
-                  f"{d['ms_per_tick']:.3f} ({d['agents_ms_per_tick']:.3f}) | {d['agents_ms_per_tick'] / b['ms_per_tick']:.2f} | "
-                  f"{b['on_time']:.2f} % | {d['on_time']:.2f} % | {b['age_p50']:.0f} / {b['age_p99']:.0f} | "
-                  f"{d['age_p50']:.0f} / {d['age_p99']:.0f} | {d['rss']:.1f} / {d['pss']:.1f} | "
-                  f"{b['rss']:.1f} / {b['pss']:.1f} |", flush=True)
+            print(f"| {n} | {rate:g} Hz | {100 * b['busy']:.0f} % / {100 * d['busy']:.0f} % | "
+                  f"{b['sched_ms_per_tick']:.3f} / {d['sched_ms_per_tick']:.3f} | "
+                  f"{d['sched_ms_per_tick'] / b['sched_ms_per_tick']:.2f} | "
+                  f"{b['ms_per_tick']:.3f} / {d['agents_ms_per_tick']:.3f} | "
+                  f"{b['on_time']:.2f} % / {d['on_time']:.2f} % | "
+                  f"{b['age_p50']:.0f}/{b['age_p99']:.0f} / {d['age_p50']:.0f}/{d['age_p99']:.0f} | "
+                  f"{b['rss']:.1f}/{b['pss']:.1f} / {d['rss']:.1f}/{d['pss']:.1f} |", flush=True)
     if not args.no_formation:
         d = run_dgvf(82, 25.0, args.warmup, args.window, tmp, "paper-formation", [])
         print(f"\npaper-formation, 82 agents (4 neighbours each) at 25 Hz: machine busy {100 * d['busy']:.0f} %, "
-              f"{d['ms_per_tick']:.3f} ms CPU per agent tick ({d['agents_ms_per_tick']:.3f} without the monitor), "
+              f"{d['sched_ms_per_tick']:.3f} ms CPU per agent tick by the scheduler "
+              f"({d['agents_ms_per_tick']:.3f} from /proc/stat without the monitor), "
               f"ticks on time {d['on_time']:.2f} % ({d['skipped']} skipped), information age p50 {d['age_p50']:.0f} ms, "
               f"p99 {d['age_p99']:.0f} ms, RSS / PSS per agent {d['rss']:.1f} / {d['pss']:.1f} MB, "
-              f"final path error {d['path_error']:.2e} m", flush=True)
+              f"final path error {d['path_error']:.2e} m, {d['late_starts']} agents started after the epoch", flush=True)
 
 
 if __name__ == "__main__":

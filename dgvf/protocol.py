@@ -111,7 +111,7 @@ class LinkStats(msgspec.Struct, array_like=True, frozen=True):
     duplicated: int           # extra copies injected
     stale: int                # arrived older than the value already held (reordering)
     latency: list[int]        # histogram (LATENCY_EDGES_MS) of arrival-at-use minus send time
-    age: list[int]            # histogram of the information age of the value used at each tick
+    age: list[int]            # counts of the information age at each tick, in periods (AGE_BINS)
 
 
 class Stats(msgspec.Struct, array_like=True, frozen=True):
@@ -127,7 +127,7 @@ class Stats(msgspec.Struct, array_like=True, frozen=True):
     links: list[LinkStats]
 
 
-# Log-spaced histogram bins for latencies and ages: 0.01 ms to 10 s, 10 bins per decade.
+# Log-spaced histogram bins for latencies: 0.01 ms to 10 s, 10 bins per decade.
 LATENCY_EDGES_MS = tuple(0.01 * 10 ** (k / 10) for k in range(61))
 
 
@@ -156,6 +156,32 @@ def histogram_quantile(counts: list[int], q: float) -> float | None:
 
 def empty_histogram() -> list[int]:
     return [0] * (len(LATENCY_EDGES_MS) - 1)
+
+
+# Information age counts whole periods: every agent ticks on the shared grid, so the value used at
+# a tick is exactly a whole number of periods old (log bins would blur 80 ms into 79-100 ms).
+AGE_BINS = 64  # 0, 1, ..., 63 periods; the last bin holds 63 or more
+
+
+def age_bin(periods: float) -> int:
+    return min(max(0, round(periods)), AGE_BINS - 1)
+
+
+def empty_age_histogram() -> list[int]:
+    return [0] * AGE_BINS
+
+
+def age_quantile(counts: list[int], q: float, period_ms: float) -> float | None:
+    """Quantile q (0..1) of an age histogram, in ms: the smallest age with that share at or below it."""
+    total = sum(counts)
+    if total == 0:
+        return None
+    acc = 0
+    for k, c in enumerate(counts):
+        acc += c
+        if acc >= q * total:
+            return k * period_ms
+    return (AGE_BINS - 1) * period_ms
 
 
 _coord_encoder = msgspec.msgpack.Encoder()
@@ -229,4 +255,10 @@ class Validator:
             return None
         if sender is None or msg.id != sender:
             return self._reject("sender does not match key")
+        lat_bins = len(LATENCY_EDGES_MS) - 1
+        for link in msg.links:
+            if len(link.latency) != lat_bins or len(link.age) != AGE_BINS or min(
+                    link.received, link.lost, link.rejected, link.dropped_by_faults, link.duplicated,
+                    link.stale, *link.latency, *link.age) < 0:
+                return self._reject("out of range")
         return msg

@@ -59,9 +59,10 @@ def cmd_target(args) -> int:
 def cmd_monitor(args) -> int:
     from dgvf.monitor.main import run
 
+    _positive_scale(args)
     return run(_load(args), _connect(args), record=args.record, summary=args.summary, spawn=args.spawn,
                serve=args.serve, until=args.until, parent_pid=args.exit_with_parent,
-               status=not args.no_status)
+               status=not args.no_status, epoch=args.epoch, time_scale=args.time_scale)
 
 
 def cmd_run(args) -> int:

@@ -61,7 +61,8 @@ class Status:
 
 def run(s: Scenario, connect: list[str], record: str | None = None, summary: str | None = None,
         spawn: bool = False, serve: bool = False, until: float | None = None,
-        parent_pid: int | None = None, status: bool = True) -> int:
+        parent_pid: int | None = None, status: bool = True, epoch: float | None = None,
+        time_scale: float = 1.0) -> int:
     import zenoh
     from zenoh.handlers import FifoChannel
 
@@ -76,7 +77,8 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
             Path(record).parent.mkdir(parents=True, exist_ok=True)
         recording = Recording(s, record, spawn=spawn, serve=serve)
         if recording.url:
-            print(f"monitor: serving the recording at {recording.url}", file=sys.stderr, flush=True)
+            print(f"monitor: web viewer at http://127.0.0.1:9090/?url={recording.url} "
+                  f"(or `rerun --connect {recording.url}`)", file=sys.stderr, flush=True)
     display = Status(status)
     session = open_session("client", connect)
     try:
@@ -88,6 +90,9 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
         alive = session.liveliness().declare_subscriber(keys.alive_all, FifoChannel(1 << 12), history=True)
         last_summary = time.monotonic()
         finished = False
+        # With the epoch known, --until also ends the run by the wall clock (plus a grace for
+        # telemetry in flight), so a monitor whose agents are gone does not wait forever.
+        give_up = None if epoch is None or until is None else epoch + until / time_scale + 3.0
         gc.freeze()  # start-up objects never die
         while not stop.stopped and not finished:
             stop.wait_until(time.time() + 0.05)
@@ -108,6 +113,9 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
                 if until is not None and smp.t >= until - 1e-9:
                     finished = True
             display.update(obs)
+            if give_up is not None and not finished and time.time() > give_up:
+                print(f"monitor: no telemetry for t = {until:g} s by its time; finishing", file=sys.stderr, flush=True)
+                break
             if summary and time.monotonic() - last_summary > 5.0:
                 write_summary(obs.summary(), summary)
                 last_summary = time.monotonic()

@@ -174,7 +174,7 @@ class Observer:
         sent = received = lost = rejected = dropped = duplicated = stale = 0
         ticks = late = skipped = 0
         latency = protocol.empty_histogram()
-        age = protocol.empty_histogram()
+        age = protocol.empty_age_histogram()
         links = {}
         for i, st in sorted(self.stats.items()):
             sent += st.sent
@@ -194,17 +194,22 @@ class Observer:
                 links[f"{link.sender}->{i}"] = {
                     "received": link.received, "lost": link.lost, "rejected": link.rejected,
                     "dropped_by_faults": link.dropped_by_faults,
-                    "latency_ms": _quantiles(link.latency), "age_ms": _quantiles(link.age)}
+                    "latency_ms": _quantiles(link.latency), "age_ms": self._age_quantiles(link.age)}
         return {
             "sent": sent, "received": received, "lost": lost, "rejected": rejected,
             "dropped_by_faults": dropped, "duplicated": duplicated, "stale": stale,
-            "latency_ms": _quantiles(latency), "information_age_ms": _quantiles(age),
+            "latency_ms": _quantiles(latency), "information_age_ms": self._age_quantiles(age),
             # a deadline is on time if its tick started within half a period; skipped ones were not
             "ticks": {"total": ticks, "late": late, "skipped": skipped,
                       "on_time_pct": round(100.0 * (ticks - late) / (ticks + skipped), 3) if ticks else None},
             "rejected_at_monitor": dict(self.validator.rejected),
             "links": links,
         }
+
+    def _age_quantiles(self, hist: list[int]) -> dict:
+        period_ms = 1000.0 / self.s.spec.network.rate_hz
+        return {"p50": protocol.age_quantile(hist, 0.5, period_ms), "p99": protocol.age_quantile(hist, 0.99, period_ms),
+                "count": sum(hist)}
 
     def summary(self) -> dict:
         s = self.s

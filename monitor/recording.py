@@ -46,16 +46,20 @@ class Recording:
                 rrb.TextLogView(origin="/log", name="events")),
             column_shares=[3, 2]))
         self.url = None
+        sinks = []
         if serve:
-            self.url = self.rec.serve_grpc(default_blueprint=blueprint)
-            rr.serve_web_viewer(open_browser=False, connect_to=self.url)
+            server = rr.GrpcServerSink()  # viewers connect to it; the web viewer below is one
+            self.url = server.uri.replace("0.0.0.0", "127.0.0.1")
+            sinks.append(server)
         elif spawn:
-            self.rec.spawn(default_blueprint=blueprint)
-        if path is not None and not serve:
-            if spawn:
-                self.rec.set_sinks(rr.FileSink(str(path)), rr.GrpcSink(), default_blueprint=blueprint)
-            else:
-                self.rec.save(str(path), default_blueprint=blueprint)
+            self.rec.spawn(default_blueprint=blueprint)  # starts a native viewer
+            sinks.append(rr.GrpcSink())
+        if path is not None:
+            sinks.append(rr.FileSink(str(path)))
+        if sinks:
+            self.rec.set_sinks(*sinks, default_blueprint=blueprint)
+        if serve:
+            rr.serve_web_viewer(open_browser=False, connect_to=self.url)
         self.xp = array_backend()
         self.colors = np.zeros((s.count, 3), dtype=np.uint8)
         for g in s.groups:

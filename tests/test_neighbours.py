@@ -12,7 +12,7 @@ def msg(seq, t, w1, w2=0.0, sender=1):
 
 def table(predict=True):
     link = Link(1, (0.5, 1.0), None, loss_gap_limit=10)
-    return NeighbourTable([link], (3.0, 2.0), timeout=0.5, predict=predict), link
+    return NeighbourTable([link], (3.0, 2.0), timeout=0.5, predict=predict, period=0.04), link
 
 
 def test_prediction_and_hold():

@@ -65,3 +65,31 @@ def test_histogram_quantiles():
     assert 0.9 < p.histogram_quantile(h, 0.5) < 1.3
     assert 8 < p.histogram_quantile(h, 0.99) < 13
     assert p.histogram_quantile(p.empty_histogram(), 0.5) is None
+
+
+def test_information_age_is_counted_in_whole_periods():
+    h = p.empty_age_histogram()
+    for age_s in [0.04] * 98 + [0.08] + [0.12]:  # values used one, two or three 40 ms ticks old
+        h[p.age_bin(age_s / 0.04)] += 1
+    assert p.age_quantile(h, 0.5, 40.0) == 40.0
+    assert p.age_quantile(h, 0.99, 40.0) == 80.0  # exact: a log bin would have said ~90
+    assert p.age_quantile(h, 1.0, 40.0) == 120.0
+    assert p.age_bin(1e6) == p.AGE_BINS - 1 and p.age_bin(-1) == 0
+    assert p.age_quantile(p.empty_age_histogram(), 0.5, 40.0) is None
+
+
+def link_stats(**kw):
+    base = dict(sender=2, received=10, lost=0, rejected=0, dropped_by_faults=0, duplicated=0, stale=0,
+                latency=p.empty_histogram(), age=p.empty_age_histogram())
+    base.update(kw)
+    return p.LinkStats(**base)
+
+
+@pytest.mark.parametrize("bad", [dict(age=[0] * 3), dict(latency=[1]), dict(lost=-1), dict(age=[-1] * p.AGE_BINS)])
+def test_stats_with_malformed_link_counters_are_dropped(bad):
+    v = p.Validator()
+    ok = p.Stats(p.VERSION, 1, 0.0, 0.0, 10, 0, 0, 10, 0, [link_stats()])
+    assert v.stats(p.encode(ok), 1) == ok
+    raw = p.encode(p.Stats(p.VERSION, 1, 0.0, 0.0, 10, 0, 0, 10, 0, [link_stats(**bad)]))
+    assert v.stats(raw, 1) is None
+    assert v.rejected == {"out of range": 1}

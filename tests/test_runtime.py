@@ -247,3 +247,40 @@ def test_children_exit_when_the_launcher_is_killed(tmp_path):
         if launcher.poll() is None:
             launcher.kill()
     assert wait_until(lambda: processes_with(env) == [], 15), processes_with(env)
+
+
+def test_a_serving_monitor_records_too_and_ends_by_the_clock_without_agents(tmp_path):
+    """--serve hosts the gRPC stream and the web viewer while also writing the .rrd; with --epoch
+    and --until it ends on time even when no agent ever reports."""
+    import urllib.request
+
+    env = run_env()
+    procs = Processes(env)
+    try:
+        port = free_port()
+        endpoint = f"tcp/127.0.0.1:{port}"
+        procs.start(["router", "--listen", endpoint], tmp_path / "router.log")
+        assert wait_until(lambda: socket.socket().connect_ex(("127.0.0.1", port)) == 0, 10)
+        rrd = tmp_path / "live.rrd"
+        monitor = procs.start(["monitor", "--scenario", "paper-experiment-circle", "--connect", endpoint,
+                               "--epoch", repr(time.time()), "--until", "3", "--serve", "--record", str(rrd),
+                               "--summary", str(tmp_path / "summary.json"), "--no-status"], tmp_path / "monitor.log")
+
+        def viewer_up():
+            try:
+                return urllib.request.urlopen("http://127.0.0.1:9090/", timeout=1).status == 200
+            except OSError:
+                return False
+
+        assert wait_until(viewer_up, 20), (tmp_path / "monitor.log").read_text()
+        assert monitor.wait(30) == 0
+        log = (tmp_path / "monitor.log").read_text()
+        assert "web viewer at http://127.0.0.1:9090/" in log and "no telemetry for t = 3 s" in log
+        from rerun.chunk import RrdReader
+
+        entities = {c.entity_path for c in RrdReader(str(rrd)).stream()}
+        assert {"/world/target/path", "/errors/path", "/errors/coord/w1"} <= entities  # the static part
+        assert json.loads((tmp_path / "summary.json").read_text())["agents"]["reporting"] == 0
+    finally:
+        procs.stop()
+    assert processes_with(env) == []
