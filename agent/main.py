@@ -169,7 +169,7 @@ def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, tim
         return 2
     agent = Agent(s, i, time_scale)
     stop = Stop(parent_pid)
-    session = open_session("client", connect)
+    session = open_session("client", connect, stop=stop)
     try:
         agent.declare(session)
         if epoch is None:

@@ -30,11 +30,24 @@ def config(mode: str, connect: list[str] = (), listen: list[str] = (), config_fi
     return c
 
 
-def open_session(mode: str, connect: list[str] = (), listen: list[str] = (), config_file: str | None = None):
+def open_session(mode: str, connect: list[str] = (), listen: list[str] = (), config_file: str | None = None,
+                 stop: Stop | None = None):
+    """A Zenoh session. A client retries until its router answers, then gives up with a clear error."""
     import zenoh
 
     zenoh.init_log_from_env_or("error")
-    return zenoh.open(config(mode, connect, listen, config_file))
+    # a client waits for its router: containers and processes start in any order
+    timeout = float(os.environ.get("DGVF_CONNECT_TIMEOUT", "20"))
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return zenoh.open(config(mode, connect, listen, config_file))
+        except zenoh.ZError as e:
+            if mode != "client" or time.monotonic() > deadline or (stop is not None and stop.stopped):
+                where = ", ".join(connect or listen) or "the configured endpoints"
+                raise SystemExit(f"error: no Zenoh {'router' if mode == 'client' else 'session'} at {where} "
+                                 f"(tried for {timeout:g} s, DGVF_CONNECT_TIMEOUT): {str(e).split(' at /')[0]}") from None
+            time.sleep(0.25)
 
 
 class Stop:

@@ -79,8 +79,8 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
         if recording.url:
             print(f"monitor: web viewer at http://127.0.0.1:9090/?url={recording.url} "
                   f"(or `rerun --connect {recording.url}`)", file=sys.stderr, flush=True)
+    session = open_session("client", connect, stop=stop)
     display = Status(status)
-    session = open_session("client", connect)
     try:
         states = session.declare_subscriber(f"dgvf/{s.name}/agent/*/state", FifoChannel(1 << 16))
         stats = session.declare_subscriber(f"dgvf/{s.name}/agent/*/stats", FifoChannel(1 << 14))

@@ -31,7 +31,7 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
     period_wall = period / time_scale
     noise = random.Random(f"{s.spec.seed}/target/noise")
     stop = Stop(parent_pid)
-    session = open_session("client", connect)
+    session = open_session("client", connect, stop=stop)
     try:
         pub = session.declare_publisher(keys.pose(spec.name), congestion_control=zenoh.CongestionControl.DROP,
                                         priority=zenoh.Priority.REAL_TIME, express=True)

@@ -284,3 +284,27 @@ def test_a_serving_monitor_records_too_and_ends_by_the_clock_without_agents(tmp_
     finally:
         procs.stop()
     assert processes_with(env) == []
+
+
+def test_an_agent_waits_for_a_late_router_and_names_a_missing_one(tmp_path):
+    """Containers start in any order: a client retries its router, then fails with a clear error."""
+    env = dict(run_env(), DGVF_CONNECT_TIMEOUT="2")
+    procs = Processes(env)
+    try:
+        port = free_port()
+        endpoint = f"tcp/127.0.0.1:{port}"
+        common = ["--scenario", "paper-experiment-circle", "--connect", endpoint, "--epoch", repr(time.time() + 3)]
+        missing = procs.start(["agent", "--id", "0", *common], tmp_path / "missing.log")
+        assert missing.wait(30) == 1
+        assert f"error: no Zenoh router at {endpoint} (tried for 2 s" in (tmp_path / "missing.log").read_text()
+
+        env["DGVF_CONNECT_TIMEOUT"] = "30"
+        late = procs.start(["agent", "--id", "0", *common], tmp_path / "late.log")
+        time.sleep(1.0)  # the router comes up after the agent (nothing to wait on: it is not there yet)
+        procs.start(["router", "--listen", endpoint], tmp_path / "router.log")
+        assert wait_until(lambda: "running as pid" in (tmp_path / "late.log").read_text(), 30), \
+            (tmp_path / "late.log").read_text()
+        assert late.poll() is None
+    finally:
+        procs.stop()
+    assert processes_with(env) == []
