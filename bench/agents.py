@@ -17,7 +17,7 @@ period of their deadline); the information age of neighbour values (p50, p99); m
 Why two CPU measures: this kernel accounts /proc/stat (and utime/stime) by sampling the task
 running at each 4 ms timer tick (CONFIG_TICK_CPU_ACCOUNTING, HZ = 250). Agents all wake on one
 20 or 40 ms grid, a multiple of the tick, so a small fleet's burst of work can sit between
-samples run after run (or on them): 10 agents at 50 Hz read 1 % to 8 % busy in different runs.
+samples run after run (or on them): 10 agents at 50 Hz read 1 % to 18 % busy in different runs.
 The scheduler's runtime is kept in nanoseconds at every switch and does not alias; the ratio
 of dgvf to bare uses it.
 """
