@@ -89,11 +89,7 @@ class Agent:
     def receive(self, now: float, t: float) -> None:
         for link, sub in self.subs:
             while (sample := sub.try_recv()) is not None:
-                msg = self.validator.coord(sample.payload.to_bytes(), link.sender)
-                if msg is None:
-                    link.rejected += 1
-                else:
-                    link.arrive(msg, now)
+                self.accept(link, sample.payload.to_bytes(), now)
         if self.target_sub is not None:
             while (sample := self.target_sub.try_recv()) is not None:
                 pose = self.validator.pose(sample.payload.to_bytes(), self.n)
@@ -103,15 +99,29 @@ class Agent:
                     self.estimator.update(pose.t_sim, tuple(pose.p))
         self.table.release(now, t)
 
-    def publish(self, k: int, t: float) -> None:
+    def accept(self, link: Link, payload: bytes, now: float) -> None:
+        """One coordination message off the network: validated, or counted and dropped."""
+        msg = self.validator.coord(payload, link.sender)
+        if msg is None:
+            link.rejected += 1
+        else:
+            link.arrive(msg, now)
+
+    def coord_payload(self, k: int, t: float) -> bytes:
         n, y, P = self.n, self.loop.y, protocol
-        self.pub.put(P.encode(P.Coord(P.VERSION, self.i, k, t, time.time(), y[n + 1], y[n + 2])))
+        return P.encode(P.Coord(P.VERSION, self.i, k, t, time.time(), y[n + 1], y[n + 2]))
+
+    def state_payload(self, k: int, t: float) -> bytes:
+        n, y, P = self.n, self.loop.y, protocol
+        F = self.loop.rates(t)
+        return P.encode(P.State(P.VERSION, self.i, k, t, time.time(), list(y[:n]), y[n], y[n + 1], y[n + 2],
+                                F[n + 1], F[n + 2], self.table.active, self.substeps))
+
+    def publish(self, k: int, t: float) -> None:
+        self.pub.put(self.coord_payload(k, t))
         self.sent += 1
         if k % self.telemetry_every == 0:
-            F = self.loop.rates(t)
-            self.pub_state.put(P.encode(P.State(P.VERSION, self.i, k, t, time.time(), list(y[:n]), y[n],
-                                                y[n + 1], y[n + 2], F[n + 1], F[n + 2], self.table.active,
-                                                self.substeps)))
+            self.pub_state.put(self.state_payload(k, t))
 
     def publish_stats(self, t: float) -> None:
         P = protocol

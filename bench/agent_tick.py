@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 from dgvf import protocol as P
 from dgvf.agent.main import Agent
@@ -22,13 +23,13 @@ from dgvf.scenario.build import load
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default=str(__import__("pathlib").Path(__file__).with_name("ring-fleet.toml")))
+    ap.add_argument("--scenario", default=str(Path(__file__).with_name("ring-fleet.toml")))
     ap.add_argument("--id", type=int, default=0)
     ap.add_argument("--ticks", type=int, default=2000)
     args = ap.parse_args()
     s = load(args.scenario, [])
     agent = Agent(s, args.id, 1.0)
-    T, n = agent.period, s.n
+    T = agent.period
     sp = s.spec.speeds
 
     def message(j: int, k: int) -> bytes:  # neighbour j at tick k, on its reference trajectory
@@ -45,15 +46,12 @@ def main() -> None:
             raw = [(link, message(link.sender, k - 1)) for link in agent.links]
             c0 = time.perf_counter()
             for link, payload in raw:
-                link.arrive(agent.validator.coord(payload, link.sender), t)
+                agent.accept(link, payload, t)
             agent.table.release(t, t)
             c1 = time.perf_counter()
-            y = agent.loop.y
-            P.encode(P.Coord(P.VERSION, agent.i, k, t, time.time(), y[n + 1], y[n + 2]))
+            agent.coord_payload(k, t)
             if k % agent.telemetry_every == 0:
-                F = agent.loop.rates(t)
-                P.encode(P.State(P.VERSION, agent.i, k, t, time.time(), list(y[:n]), y[n], y[n + 1], y[n + 2],
-                                 F[n + 1], F[n + 2], agent.table.active, 1))
+                agent.state_payload(k, t)
             c2 = time.perf_counter()
             agent.loop.advance(t, t + T)
             c3 = time.perf_counter()

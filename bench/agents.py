@@ -1,6 +1,7 @@
 """dgvf's agent processes on this machine against bare zenoh-python agents, in one run.
 
     python bench/agents.py [--sizes 10 20 40 82] [--rates 25 50] [--window 15] [--rounds 2]
+                           [--no-formation] [--set KEY=VALUE ...]
 
 For each fleet size N and rate, alternately (``--rounds`` times; medians are reported):
 - bare: N bench/bare_agent.py processes (put 32 bytes, poll two ring neighbours) and a router;
@@ -212,6 +213,8 @@ def main() -> None:
     ap.add_argument("--warmup", type=float, default=5.0)
     ap.add_argument("--rounds", type=int, default=2, help="alternations of bare and dgvf per configuration")
     ap.add_argument("--no-formation", action="store_true")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override for the dgvf runs (repeatable), e.g. network.telemetry_hz=0.5")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="dgvf-bench-"))
     print(f"# {os.cpu_count()} cores; window {args.window:g} s after {args.warmup:g} s warm-up; "
@@ -227,7 +230,7 @@ def main() -> None:
             bares, dgvfs = [], []
             for _ in range(args.rounds):  # alternate, so drifts in the machine's load hit both
                 bares.append(run_bare(n, rate, args.warmup, args.window, tmp))
-                dgvfs.append(run_dgvf(n, rate, args.warmup, args.window, tmp, ring, [f"groups[0].count={n}"]))
+                dgvfs.append(run_dgvf(n, rate, args.warmup, args.window, tmp, ring, [f"groups[0].count={n}", *args.set]))
             b, d = median(bares), median(dgvfs)
             print(f"| {n} | {rate:g} Hz | {100 * b['busy']:.0f} % / {100 * d['busy']:.0f} % | "
                   f"{b['sched_ms_per_tick']:.3f} / {d['sched_ms_per_tick']:.3f} | "

@@ -87,8 +87,8 @@ class Stop:
             remaining = deadline - time.time()
             if remaining <= 0:
                 return True
-            # time.sleep, not Event.wait: a third less CPU per wake, and the loop wakes at least
-            # every 0.2 s to notice a signal (PEP 475 resumes the sleep after the handler)
+            # time.sleep, not Event.wait (no lock and condition per wake); waking at least every
+            # 0.2 s notices a signal, since PEP 475 resumes the sleep after the handler
             time.sleep(min(remaining, 0.2))
 
 

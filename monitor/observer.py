@@ -208,8 +208,7 @@ class Observer:
 
     def _age_quantiles(self, hist: list[int]) -> dict:
         period_ms = 1000.0 / self.s.spec.network.rate_hz
-        return {"p50": protocol.age_quantile(hist, 0.5, period_ms), "p99": protocol.age_quantile(hist, 0.99, period_ms),
-                "count": sum(hist)}
+        return _quantiles(hist, lambda h, q: protocol.age_quantile(h, q, period_ms))
 
     def summary(self) -> dict:
         s = self.s
@@ -235,9 +234,8 @@ class Observer:
             events=[{"t": round(t, 3), "level": lv, "text": tx} for t, lv, tx in self.events[-200:]])
 
 
-def _quantiles(hist: list[int]) -> dict:
+def _quantiles(hist: list[int], quantile=protocol.histogram_quantile) -> dict:
     def r(v):
         return None if v is None else round(v, 3)
 
-    return {"p50": r(protocol.histogram_quantile(hist, 0.5)), "p99": r(protocol.histogram_quantile(hist, 0.99)),
-            "count": sum(hist)}
+    return {"p50": r(quantile(hist, 0.5)), "p99": r(quantile(hist, 0.99)), "count": sum(hist)}
