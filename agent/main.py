@@ -24,11 +24,11 @@ import os
 import sys
 import time
 
-from dgvf import protocol
-from dgvf.estimation import TargetEstimator
-from dgvf.faults import LinkImpairment, link_spec
-from dgvf.net import Stop, fetch_epoch, open_session
-from dgvf.scenario.build import Scenario
+from dgvf.runtime import protocol
+from dgvf.core.estimation import TargetEstimator
+from dgvf.runtime.faults import LinkImpairment, link_spec
+from dgvf.runtime.net import Stop, fetch_epoch, open_session
+from dgvf.core.scenario.build import Scenario
 
 from .neighbours import Link, NeighbourTable
 from .plant import ClosedLoop

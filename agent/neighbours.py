@@ -1,6 +1,6 @@
 """What an agent knows about its neighbours: their last (w1, w2), held and predicted, per link.
 
-A message becomes usable when the link's impairment (dgvf.faults) releases it; the newest sample
+A message becomes usable when the link's impairment (dgvf.runtime.faults) releases it; the newest sample
 time wins, so reordered or duplicated copies never move a value back. A neighbour silent for
 longer than the scenario's timeout leaves the consensus sum until it speaks again.
 """
@@ -10,8 +10,8 @@ from __future__ import annotations
 import heapq
 import itertools
 
-from dgvf.faults import LinkImpairment
-from dgvf.protocol import Coord, LinkStats, age_bin, empty_age_histogram, empty_histogram, latency_bin
+from dgvf.runtime.faults import LinkImpairment
+from dgvf.runtime.protocol import Coord, LinkStats, age_bin, empty_age_histogram, empty_histogram, latency_bin
 
 
 class Link:

@@ -1,7 +1,7 @@
 """One robot's closed loop: its (simulated) plant and virtual coordinates under the field.
 
-The same Dynamics, integrators and error control as the simulator (dgvf.models,
-dgvf.integrate), on Python floats. A real robot would replace the plant half: read its pose,
+The same Dynamics, integrators and error control as the simulator (dgvf.core.models,
+dgvf.core.integrate), on Python floats. A real robot would replace the plant half: read its pose,
 send v and omega; the field and the virtual coordinates stay as they are here.
 """
 
@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import math
 
-from dgvf.backend import SCALAR
-from dgvf.field import coordination
-from dgvf.integrate import Stepper, make_stepper
-from dgvf.scalar_step import ScalarSplitStep
-from dgvf.scenario.build import Scenario
+from dgvf.core.backend import SCALAR
+from dgvf.core.field import coordination
+from dgvf.core.integrate import Stepper, make_stepper
+from dgvf.core.scalar_step import ScalarSplitStep
+from dgvf.core.scenario.build import Scenario
 
 
 class ClosedLoop:
@@ -50,7 +50,7 @@ class ClosedLoop:
         return None if self.target is None else self.target(t)
 
     def coordination(self, t: float, y: tuple) -> tuple[float, float]:
-        """c1, c2 at time t from the neighbours' values predicted to t (dgvf.field.coordination)."""
+        """c1, c2 at time t from the neighbours' values predicted to t (dgvf.core.field.coordination)."""
         n = self.n
         nb1, nb2 = self.table.values_at(t)
         return (coordination(y[n + 1], self.ref[0], nb1, self.kc[0]),

@@ -16,9 +16,9 @@ import statistics
 import time
 from pathlib import Path
 
-from dgvf import protocol as P
+from dgvf.runtime import protocol as P
 from dgvf.agent.main import Agent
-from dgvf.scenario.build import load
+from dgvf.core.scenario.build import load
 
 
 def main() -> None:

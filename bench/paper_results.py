@@ -9,8 +9,8 @@ with and without the target-velocity feed-forward.
 
 from __future__ import annotations
 
-from dgvf.scenario.build import builtin_names, load
-from dgvf.sim import simulate
+from dgvf.core.scenario.build import builtin_names, load
+from dgvf.core.sim import simulate
 
 
 def row(label: str, name: str, overrides: list[str] = ()) -> str:

@@ -16,7 +16,7 @@ import time
 
 
 def fleet(n: int):
-    from dgvf.scenario.build import load
+    from dgvf.core.scenario.build import load
 
     return load("paper-enclosing", [f"groups[0].count={n}", "graph.type=ring",
                                     'groups[0].orbit={type="ellipse", a=15.7, b=10.0, pitch=1.5707963267948966}',
@@ -24,8 +24,8 @@ def fleet(n: int):
 
 
 def vectorized_rate(n: int, steps: int, repeats: int) -> float:
-    from dgvf.integrate import split_step
-    from dgvf.sim import Simulation
+    from dgvf.core.integrate import split_step
+    from dgvf.core.sim import Simulation
 
     sim = Simulation(fleet(n))
     y, h = sim.y, 0.01
@@ -44,9 +44,9 @@ def vectorized_rate(n: int, steps: int, repeats: int) -> float:
 
 def naive_rate(n: int, steps: int, repeats: int) -> float:
     """The same step, robot by robot, with Python floats (each robot its own scalar step)."""
-    from dgvf.backend import SCALAR
-    from dgvf.field import coordination
-    from dgvf.integrate import split_step
+    from dgvf.core.backend import SCALAR
+    from dgvf.core.field import coordination
+    from dgvf.core.integrate import split_step
 
     s = fleet(n)
     dyns = [s.robot_dynamics(i) for i in range(n)]

@@ -16,13 +16,13 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def _load(name: str, overrides: list[str]):
-    from dgvf.scenario.build import load
+    from dgvf.core.scenario.build import load
 
     return load(name, overrides)
 
 
 def cmd_list(args) -> int:
-    from dgvf.scenario.build import builtin_names, load
+    from dgvf.core.scenario.build import builtin_names, load
 
     for name in builtin_names():
         print(f"{name:28s} {load(name).spec.description}")
@@ -30,7 +30,7 @@ def cmd_list(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from dgvf.scenario.check import analyse
+    from dgvf.core.scenario.check import analyse
 
     s = _load(args.scenario, args.overrides)
     report = analyse(s)
@@ -43,9 +43,9 @@ def cmd_check(args) -> int:
 
 
 def cmd_sim(args) -> int:
-    from dgvf.metrics import write_summary
+    from dgvf.core.metrics import write_summary
     from dgvf.progress import Progress
-    from dgvf.sim import simulate
+    from dgvf.core.sim import simulate
 
     s = _load(args.scenario, args.overrides)
     T = s.spec.duration if args.duration is None else args.duration
@@ -58,7 +58,7 @@ def cmd_sim(args) -> int:
     if args.summary:
         write_summary(summary, args.summary)
     if args.plot:
-        from dgvf.plots import write_all
+        from dgvf.core.plots import write_all
 
         for p in write_all(result, args.plot):
             print(f"figure: {p}")
@@ -88,14 +88,14 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_args(p)
     p.set_defaults(func=cmd_sim)
 
-    from dgvf import runtime_cli
+    from dgvf.runtime import cli as runtime_cli
 
     runtime_cli.add_commands(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dgvf.scenario.build import ScenarioError
+    from dgvf.core.scenario.build import ScenarioError
 
     args = build_parser().parse_args(argv)
     try:

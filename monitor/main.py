@@ -13,10 +13,10 @@ import sys
 import time
 from pathlib import Path
 
-from dgvf import protocol
-from dgvf.metrics import write_summary
-from dgvf.net import Stop, open_session
-from dgvf.scenario.build import Scenario
+from dgvf.runtime import protocol
+from dgvf.core.metrics import write_summary
+from dgvf.runtime.net import Stop, open_session
+from dgvf.core.scenario.build import Scenario
 
 from .observer import Observer
 

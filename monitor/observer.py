@@ -14,9 +14,10 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from dgvf import metrics, protocol
-from dgvf.backend import SCALAR
-from dgvf.scenario.build import Scenario
+from dgvf.core import metrics
+from dgvf.runtime import protocol
+from dgvf.core.backend import SCALAR
+from dgvf.core.scenario.build import Scenario
 
 
 @dataclass

@@ -20,8 +20,8 @@ from collections import deque
 
 import numpy as np
 
-from dgvf.backend import SCALAR, array_backend
-from dgvf.scenario.build import Scenario
+from dgvf.core.backend import SCALAR, array_backend
+from dgvf.core.scenario.build import Scenario
 
 PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
            (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]

@@ -7,4 +7,5 @@ if [ ! -x .venv/bin/python ]; then
     "$PYTHON" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -e ".[test]"
+# PYTHONWARNINGS: setuptools warns about every editable install with a package-dir map
+PYTHONWARNINGS=ignore .venv/bin/python -m pip install --quiet -e ".[test]"

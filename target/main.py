@@ -12,9 +12,9 @@ import random
 import sys
 import time
 
-from dgvf import protocol
-from dgvf.net import Stop, fetch_epoch, open_session
-from dgvf.scenario.build import Scenario
+from dgvf.runtime import protocol
+from dgvf.runtime.net import Stop, fetch_epoch, open_session
+from dgvf.core.scenario.build import Scenario
 
 
 def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,

@@ -1,7 +1,7 @@
 import pytest
 
-from dgvf.scenario.build import builtin_names, load
-from dgvf.scenario.check import analyse
+from dgvf.core.scenario.build import builtin_names, load
+from dgvf.core.scenario.check import analyse
 
 
 @pytest.mark.parametrize("name", builtin_names())

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from dgvf import curves as cv
-from dgvf.backend import SCALAR, array_backend
-from dgvf.expressions import Expression1D
+from dgvf.core import curves as cv
+from dgvf.core.backend import SCALAR, array_backend
+from dgvf.core.expressions import Expression1D
 
 FAMILIES = {
     "constant": cv.Constant((1.0, -2.0, 0.5)),

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from dgvf.estimation import TargetEstimator
+from dgvf.core.estimation import TargetEstimator
 
 
 def test_exact_for_uniformly_accelerated_motion():

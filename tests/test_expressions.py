@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from dgvf import expressions as ex
-from dgvf.backend import SCALAR
+from dgvf.core import expressions as ex
+from dgvf.core.backend import SCALAR
 
 
 @pytest.mark.parametrize("text, fragment", [

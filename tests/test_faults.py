@@ -4,8 +4,8 @@ import statistics
 
 import pytest
 
-from dgvf.faults import LinkImpairment, LinkSpec, gemodel_mean_loss, link_spec
-from dgvf.scenario import schema as sc
+from dgvf.runtime.faults import LinkImpairment, LinkSpec, gemodel_mean_loss, link_spec
+from dgvf.core.scenario import schema as sc
 
 
 def run(spec, n=20000, seed=1, receiver=0, sender=1, scale=1.0):

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dgvf import graph
-from dgvf.backend import SCALAR, array_backend
-from dgvf.curves import Circle, Ellipse, Lissajous, Polynomial, Sine, Star
-from dgvf.field import coordination, coordination_all, guiding_field
-from dgvf.models import Dynamics, SingleIntegrator, Unicycle
+from dgvf.core import graph
+from dgvf.core.backend import SCALAR, array_backend
+from dgvf.core.curves import Circle, Ellipse, Lissajous, Polynomial, Sine, Star
+from dgvf.core.field import coordination, coordination_all, guiding_field
+from dgvf.core.models import Dynamics, SingleIntegrator, Unicycle
 
 CURVES = [Circle(3.0), Ellipse(2.0, 0.5), Star(1.5, 0.2, 4.0), Sine(5.0, 100.0),
           Polynomial((0.0, 1.0), (0.0, 0.0, 0.01)), Lissajous((1.0, 2.0, 0.5), (1.0, 2.0, 3.0))]

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from dgvf import graph
+from dgvf.core import graph
 
 
 def test_constructors():

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from dgvf.backend import SCALAR
-from dgvf.curves import Circle, ExpressionCurve, Polynomial
-from dgvf.expressions import Expression1D
-from dgvf.integrate import dopri_step, make_stepper, split_step
-from dgvf.models import Dynamics, SingleIntegrator, Unicycle
+from dgvf.core.backend import SCALAR
+from dgvf.core.curves import Circle, ExpressionCurve, Polynomial
+from dgvf.core.expressions import Expression1D
+from dgvf.core.integrate import dopri_step, make_stepper, split_step
+from dgvf.core.models import Dynamics, SingleIntegrator, Unicycle
 
 ENCLOSING_G = ExpressionCurve(Expression1D("10*sin(s)*atan(s)"), Expression1D("0"), Expression1D("10*cos(s)"))
 

@@ -4,10 +4,10 @@ import math
 
 import pytest
 
-from dgvf.backend import SCALAR
-from dgvf.curves import Circle, Constant, Polynomial
-from dgvf.integrate import dopri_step
-from dgvf.models import Dynamics, SingleIntegrator, Unicycle
+from dgvf.core.backend import SCALAR
+from dgvf.core.curves import Circle, Constant, Polynomial
+from dgvf.core.integrate import dopri_step
+from dgvf.core.models import Dynamics, SingleIntegrator, Unicycle
 
 
 def test_feed_forward_term_is_the_rate_of_the_desired_heading():

@@ -5,9 +5,9 @@ import textwrap
 
 import pytest
 
-from dgvf.curves import Circle
-from dgvf.scenario.build import load
-from dgvf.target.motion import PathMotion, RandomWalkMotion, ReplayMotion, WaypointsMotion
+from dgvf.core.curves import Circle
+from dgvf.core.scenario.build import load
+from dgvf.core.motion import PathMotion, RandomWalkMotion, ReplayMotion, WaypointsMotion
 
 
 def test_waypoints_at_constant_speed_and_looping():

@@ -3,7 +3,7 @@
 import pytest
 
 from dgvf.agent.neighbours import Link, NeighbourTable
-from dgvf.protocol import Coord
+from dgvf.runtime.protocol import Coord
 
 
 def msg(seq, t, w1, w2=0.0, sender=1):

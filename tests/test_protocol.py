@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dgvf import protocol as p
+from dgvf.runtime import protocol as p
 
 
 def coord(**kw):

@@ -131,8 +131,8 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
     import zenoh
     from zenoh.handlers import FifoChannel
 
-    from dgvf.net import open_session
-    from dgvf.scenario.build import load
+    from dgvf.runtime.net import open_session
+    from dgvf.core.scenario.build import load
 
     s = load("paper-experiment-circle")
     procs = Processes(run_env())

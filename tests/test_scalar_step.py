@@ -1,4 +1,4 @@
-"""The robot process's fused step equals the generic split step (dgvf.integrate.split_step)."""
+"""The robot process's fused step equals the generic split step (dgvf.core.integrate.split_step)."""
 
 import math
 
@@ -7,13 +7,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dgvf.backend import SCALAR
-from dgvf.curves import Circle, ExpressionCurve, Sine, Star
-from dgvf.expressions import Expression1D
-from dgvf.field import coordination
-from dgvf.integrate import split_step
-from dgvf.models import Dynamics, SingleIntegrator
-from dgvf.scalar_step import ScalarSplitStep
+from dgvf.core.backend import SCALAR
+from dgvf.core.curves import Circle, ExpressionCurve, Sine, Star
+from dgvf.core.expressions import Expression1D
+from dgvf.core.field import coordination
+from dgvf.core.integrate import split_step
+from dgvf.core.models import Dynamics, SingleIntegrator
+from dgvf.core.scalar_step import ScalarSplitStep
 
 G3 = ExpressionCurve(Expression1D("10*sin(s)*atan(s)"), Expression1D("0"), Expression1D("10*cos(s)"))
 f = st.floats(-3, 3, allow_nan=False)

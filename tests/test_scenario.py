@@ -4,7 +4,7 @@ import textwrap
 
 import pytest
 
-from dgvf.scenario.build import ScenarioError, builtin_names, load
+from dgvf.core.scenario.build import ScenarioError, builtin_names, load
 
 GOOD = textwrap.dedent("""
     name = "t"

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from dgvf.shapes import GLYPHS, glyph_points, text_points
+from dgvf.core.shapes import GLYPHS, glyph_points, text_points
 
 
 def test_icra25_counts_and_distinct_points():

@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from dgvf.backend import SCALAR
-from dgvf.integrate import make_stepper
-from dgvf.scenario.build import load
-from dgvf.sim import simulate
+from dgvf.core.backend import SCALAR
+from dgvf.core.integrate import make_stepper
+from dgvf.core.scenario.build import load
+from dgvf.core.sim import simulate
 
 # scenario: (path_error_max m, coord_error_max) at the end of the built-in duration
 TABLE = {

@@ -5,7 +5,7 @@ so ~900 k; explicit Euler would need dt below ~2 ms), and far from the path it t
 |k phi f'| (40 m off a radius-30 circle: ~1200 rad/s).
 
 Single integrators: exact transport + implicit relaxation (``split_step``). On the path the field
-is the feed-forward, whose flow is known exactly (dgvf.models.Dynamics.transport), so each step is
+is the feed-forward, whose flow is known exactly (dgvf.core.models.Dynamics.transport), so each step is
 split (Strang, second order):
 
     transport(h/2)   w += w*' h/2, x += f(w1 + w1*' h/2) - f(w1) + g(...) - g(...): phi unchanged
@@ -95,7 +95,7 @@ class Stepper:
     """Adaptive stepping to a requested time, with scaled local error ``error(...) <= 1``.
 
     ``step(t, y, h) -> (y+, est, y_ref, aux)`` is one of the steps above; ``error(y_ref, est,
-    aux) -> float`` the model's error norm (dgvf.models.Dynamics.step_error), its largest value
+    aux) -> float`` the model's error norm (dgvf.core.models.Dynamics.step_error), its largest value
     over the robots integrated together; ``order`` is the order of the error estimate (1 for
     ROS2's, 4 for Dormand-Prince's) and sets the controller's exponent.
     """

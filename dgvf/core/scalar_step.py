@@ -1,7 +1,7 @@
 """A fused split step for one single integrator on Python floats: the robot process's fast path.
 
-The same arithmetic as dgvf.models.Dynamics (transport, relaxation_rates, solver, step_error)
-composed by dgvf.integrate.split_step, written out without tuples, generators or closures, and
+The same arithmetic as dgvf.core.models.Dynamics (transport, relaxation_rates, solver, step_error)
+composed by dgvf.core.integrate.split_step, written out without tuples, generators or closures, and
 reusing curve evaluations between the transport and the relaxation. bench/agents.py showed the
 need (the generic step took ~0.1 ms of a ~0.4 ms tick budget); tests/test_scalar_step.py proves
 the two agree to rounding on random states.
@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import math
 
-from dgvf.backend import SCALAR as _SCALAR
-from dgvf.integrate import GAMMA
-from dgvf.models import Dynamics
+from dgvf.core.backend import SCALAR as _SCALAR
+from dgvf.core.integrate import GAMMA
+from dgvf.core.models import Dynamics
 
 
 class ScalarSplitStep:

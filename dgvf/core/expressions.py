@@ -110,7 +110,7 @@ def compile_function(text: str, variables: tuple[str, ...], xp,
 
 def evaluate(text: str, values: Mapping[str, float], parameters: Mapping[str, float] = ()) -> float:
     """Evaluate once with floats, e.g. an offset ``"2*pi*i/10"`` for robot ``i``."""
-    from dgvf.backend import SCALAR
+    from dgvf.core.backend import SCALAR
 
     names = tuple(values)
     fn = compile_function(text, names, SCALAR, parameters)

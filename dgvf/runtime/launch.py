@@ -21,9 +21,9 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dgvf import protocol
-from dgvf.net import Stop, open_session
-from dgvf.scenario.build import Scenario, load
+from dgvf.runtime import protocol
+from dgvf.runtime.net import Stop, open_session
+from dgvf.core.scenario.build import Scenario, load
 
 RUN_ID_ENV = "DGVF_RUN_ID"
 

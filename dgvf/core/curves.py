@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
-from dgvf.expressions import Expression1D
+from dgvf.core.expressions import Expression1D
 
 Vec = tuple  # (x, y, z) components: floats or arrays of shape (N,)
 TAU = 2.0 * math.pi
@@ -329,7 +329,7 @@ class TargetPosition(Curve):
     """f = the target's position as a robot estimates it; set per time step by the runtime.
 
     Not a function of w1, so f' = f'' = 0 and w1 drives nothing; the target's estimated velocity
-    enters the field as a separate feed-forward term (see :func:`dgvf.field.guiding_field`).
+    enters the field as a separate feed-forward term (see :func:`dgvf.core.field.guiding_field`).
     """
 
     def jet(self, s, xp):

@@ -15,8 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from dgvf.backend import array_backend  # noqa: E402
-from dgvf.sim import SimResult  # noqa: E402
+from dgvf.core.backend import array_backend  # noqa: E402
+from dgvf.core.sim import SimResult  # noqa: E402
 
 
 def _group_colors(result: SimResult):

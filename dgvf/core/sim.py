@@ -1,7 +1,7 @@
 """`dgvf sim`: every robot of a scenario in one process, vectorized over robots (numpy).
 
-The reference for the distributed runtime: the same field (dgvf.field), models and integrator
-(dgvf.integrate) as the robot processes, with exact neighbour values. Arrays are one per state
+The reference for the distributed runtime: the same field (dgvf.core.field), models and integrator
+(dgvf.core.integrate) as the robot processes, with exact neighbour values. Arrays are one per state
 component, of shape (N,), robots numbered group by group so that a group is a slice.
 """
 
@@ -15,13 +15,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from dgvf import curves as cv
-from dgvf import metrics
-from dgvf.backend import array_backend
-from dgvf.estimation import TargetEstimator
-from dgvf.field import coordination_all
-from dgvf.integrate import make_stepper
-from dgvf.scenario.build import Scenario
+from dgvf.core import curves as cv
+from dgvf.core import metrics
+from dgvf.core.backend import array_backend
+from dgvf.core.estimation import TargetEstimator
+from dgvf.core.field import coordination_all
+from dgvf.core.integrate import make_stepper
+from dgvf.core.scenario.build import Scenario
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class Block:
     """Robots evaluated together: consecutive groups that differ at most in their curves."""
 
     slice: slice
-    dynamics: object     # dgvf.models.Dynamics with (possibly stacked) curves
+    dynamics: object     # dgvf.core.models.Dynamics with (possibly stacked) curves
     tracking: object     # the groups' TargetTracking, or None
 
 

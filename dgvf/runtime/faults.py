@@ -23,7 +23,7 @@ import math
 import random
 from dataclasses import dataclass
 
-from dgvf.scenario import schema as sc
+from dgvf.core.scenario import schema as sc
 
 
 @dataclass(frozen=True)

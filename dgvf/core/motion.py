@@ -13,8 +13,8 @@ import random
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dgvf.backend import SCALAR
-from dgvf.curves import Curve
+from dgvf.core.backend import SCALAR
+from dgvf.core.curves import Curve
 
 
 class Motion:
@@ -178,8 +178,8 @@ def read_trajectory(path: Path, n: int) -> tuple[tuple[float, ...], tuple[tuple[
 
 def make_motion(spec, scenario, key: str) -> Motion:
     """The motion of a scenario's [target] section (raises ScenarioError naming ``key``)."""
-    from dgvf.scenario import schema as sc
-    from dgvf.scenario.build import ScenarioError, _Builder
+    from dgvf.core.scenario import schema as sc
+    from dgvf.core.scenario.build import ScenarioError, _Builder
 
     n = scenario.n
     b = _Builder(scenario.spec, scenario.source, scenario.base_dir)

@@ -1,6 +1,6 @@
 """`dgvf check`: what a scenario implies before it runs, and warnings about its numbers.
 
-The estimates follow from the field's structure (dgvf.field):
+The estimates follow from the field's structure (dgvf.core.field):
 - stiffness: the path error decays at up to k (1 + |f'|^2 + |g'|^2); an explicit step must stay
   below ~3.3 / that rate (Dormand-Prince, used for fleets with unicycles);
 - coordination on the path runs at about kc lambda_2 / (1 + |f'|^2 + |g'|^2) (the field pulls
@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dgvf.backend import array_backend
-from dgvf.scenario.build import Scenario
+from dgvf.core.backend import array_backend
+from dgvf.core.scenario.build import Scenario
 
 
 @dataclass
@@ -57,7 +57,7 @@ def analyse(s: Scenario) -> Report:
         r.facts.append((f"group {g.name}", f"max |f'| = {math.sqrt(f2):.3g}, max |g'| = {math.sqrt(g2):.3g}, "
                         f"path-error rate up to {rate:.3g}/s"))
     r.facts.append(("stiffness", f"explicit Euler would need dt < {2 / worst_rate:.3g} s; "
-                    "dgvf integrates with an error-controlled stable scheme (dgvf.integrate)"))
+                    "dgvf integrates with an error-controlled stable scheme (dgvf.core.integrate)"))
     explicit = not all(g.dynamics.model.exact_transport for g in s.groups)
     ig = spec.integration
     if explicit and ig.max_step > 3.3 / worst_rate:

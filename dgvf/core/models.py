@@ -19,9 +19,9 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from dgvf.backend import dot, wrap_angle
-from dgvf.curves import Curve
-from dgvf.field import Field, guiding_field
+from dgvf.core.backend import dot, wrap_angle
+from dgvf.core.curves import Curve
+from dgvf.core.field import Field, guiding_field
 
 _TINY = 1e-12
 
@@ -31,7 +31,7 @@ class SingleIntegrator:
     v_max: float = math.inf  # m/s, saturation of |x'|
 
     # x' = chi_x: on the path the feed-forward's flow is known exactly (Dynamics.transport), and
-    # the rest is the stiff relaxation solved implicitly (dgvf.integrate.split_step)
+    # the rest is the stiff relaxation solved implicitly (dgvf.core.integrate.split_step)
     exact_transport = True
 
     def motion(self, x, theta, fld: Field, dw1, dw2, v_ff, k, speeds, xp):
@@ -127,7 +127,7 @@ class Dynamics:
     def _v_ff(self, target):
         return target[1] if (self.f is None and self.target_feed_forward) else None
 
-    # --- integration: exact transport + implicit relaxation (see dgvf.integrate) ---------------
+    # --- integration: exact transport + implicit relaxation (see dgvf.core.integrate) ---------------
 
     def transport(self, state: tuple, dt: float, target, xp) -> tuple:
         """Exact flow of the feed-forward part over dt (single integrators; others unchanged).
@@ -167,7 +167,7 @@ class Dynamics:
         return (*rx, F[n], F[n + 1] - self.w1_speed, F[n + 2] - self.w2_speed), fld
 
     def solver(self, fld: Field, degree, a: float, xp):
-        """r -> (I - a W)^{-1} r for the relaxation of single integrators (see dgvf.integrate).
+        """r -> (I - a W)^{-1} r for the relaxation of single integrators (see dgvf.core.integrate).
 
         W = -grad(Phi)^T K grad(Phi) - diag(0, kc1 d, kc2 d), grad(Phi) = [I, -f', -g'], d the
         robot's degree (neighbours enter explicitly through F): the relaxation's Jacobian except
@@ -200,7 +200,7 @@ class Dynamics:
 
     def step_error(self, y: tuple, est: tuple, fld: Field, atol: float, rtol: float, xp):
         """Scaled local error per robot (<= 1 is acceptable) from a step's error estimate ``est``
-        (the embedded ROS2 or Dormand-Prince difference of dgvf.integrate).
+        (the embedded ROS2 or Dormand-Prince difference of dgvf.core.integrate).
 
         Measured in metres where it matters, against atol + rtol |phi| (loose while a robot is
         far from its path, tight once it is on it): the change of the path error

@@ -13,14 +13,14 @@ and the coordination of eq. (motion_coordination_parts_sur), with Delta_ij = w*_
 
     X_w1,i = chi_w1,i - kc1 sum_{j in N_i} (w1_i - w1_j - Delta1_ij)      (w2 likewise with kc2).
 
-Vectors are tuples of components, each a float (one robot) or an array (N,) (see dgvf.backend).
+Vectors are tuples of components, each a float (one robot) or an array (N,) (see dgvf.core.backend).
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-from dgvf.backend import dot
+from dgvf.core.backend import dot
 
 
 class Field(NamedTuple):

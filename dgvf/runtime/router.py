@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 import time
 
-from dgvf.net import Stop, open_session
+from dgvf.runtime.net import Stop, open_session
 
 
 def run(listen: list[str], config_file: str | None = None, parent_pid: int | None = None) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dgvf.net import DEFAULT_ENDPOINT
+from dgvf.runtime.net import DEFAULT_ENDPOINT
 
 
 def _common(p: argparse.ArgumentParser, scenario_option: bool = True) -> None:
@@ -22,7 +22,7 @@ def _common(p: argparse.ArgumentParser, scenario_option: bool = True) -> None:
 
 
 def _load(args):
-    from dgvf.scenario.build import load
+    from dgvf.core.scenario.build import load
 
     return load(args.scenario, args.overrides)
 
@@ -37,7 +37,7 @@ def _positive_scale(args) -> None:
 
 
 def cmd_router(args) -> int:
-    from dgvf.router import run
+    from dgvf.runtime.router import run
 
     return run(args.listen or [DEFAULT_ENDPOINT], args.config, args.exit_with_parent)
 
@@ -66,7 +66,7 @@ def cmd_monitor(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from dgvf.launch import run
+    from dgvf.runtime.launch import run
 
     if args.time_scale <= 0:
         raise SystemExit("error: --time-scale must be positive")

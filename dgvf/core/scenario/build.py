@@ -17,12 +17,12 @@ from pathlib import Path
 
 import msgspec
 
-from dgvf import curves as cv
-from dgvf import graph as gr
-from dgvf.expressions import FUNCTIONS, Expression1D, ExpressionError, evaluate
-from dgvf.models import Dynamics, SingleIntegrator, Unicycle
-from dgvf.scenario import schema as sc
-from dgvf.shapes import glyph_points, text_points
+from dgvf.core import curves as cv
+from dgvf.core import graph as gr
+from dgvf.core.expressions import FUNCTIONS, Expression1D, ExpressionError, evaluate
+from dgvf.core.models import Dynamics, SingleIntegrator, Unicycle
+from dgvf.core.scenario import schema as sc
+from dgvf.core.shapes import glyph_points, text_points
 
 
 class ScenarioError(ValueError):
@@ -34,7 +34,7 @@ class ScenarioError(ValueError):
 
 
 def builtin_names() -> list[str]:
-    return sorted(p.name[:-5] for p in resources.files("dgvf.scenarios").iterdir()
+    return sorted(p.name[:-5] for p in resources.files("dgvf.core.scenarios").iterdir()
                   if p.name.endswith(".toml"))
 
 
@@ -48,7 +48,7 @@ def load(path_or_name: str | Path, overrides: list[str] = ()) -> Scenario:
     if path.is_file():
         source, text, base = str(path), _read(path), path.resolve().parent
     elif str(path_or_name) in builtin_names():
-        res = resources.files("dgvf.scenarios") / f"{path_or_name}.toml"
+        res = resources.files("dgvf.core.scenarios") / f"{path_or_name}.toml"
         source, text, base = f"{path_or_name} (built-in)", res.read_text(), Path(str(res)).parent
     else:
         raise ScenarioError(str(path_or_name), "",
@@ -197,7 +197,7 @@ class Scenario:
     def target_motion(self):
         if self.spec.target is None:
             return None
-        from dgvf.target.motion import make_motion
+        from dgvf.core.motion import make_motion
 
         return make_motion(self.spec.target.motion, self, "target.motion")
 
@@ -297,7 +297,7 @@ class _Builder:
 
     def _probe(self, curve: cv.Curve, key: str, count: int):
         """Evaluate at a few points so a curve that cannot be evaluated fails now, not mid-run."""
-        from dgvf.backend import SCALAR
+        from dgvf.core.backend import SCALAR
 
         probe = curve.select(0) if isinstance(curve, cv.Points | cv.Transformed) else curve
         for s in (0.0, 0.37, 1.0, 2.5, -1.3):

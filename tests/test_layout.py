@@ -1,0 +1,42 @@
+"""The tree shows the architecture: the core (dgvf.core) runs without any network or recording code."""
+
+from __future__ import annotations
+
+import ast
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import dgvf.core
+
+CORE = Path(dgvf.core.__file__).parent
+RUNTIME_PACKAGES = ("dgvf.runtime", "dgvf.agent", "dgvf.target", "dgvf.monitor", "dgvf.plant")
+
+
+def core_modules() -> list[str]:
+    return sorted(m.name for m in pkgutil.walk_packages([str(CORE)], "dgvf.core."))
+
+
+def test_no_core_module_imports_the_runtime():
+    for path in CORE.rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            for name in names:
+                assert not name.startswith(RUNTIME_PACKAGES + ("zenoh", "rerun")), f"{path}: imports {name}"
+
+
+def test_the_whole_core_imports_without_zenoh_or_rerun():
+    code = ("import importlib, sys\n"
+            f"for m in {core_modules()!r}:\n"
+            "    importlib.import_module(m)\n"
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('zenoh', 'rerun'))\n"
+            "print(','.join(bad))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+    assert len(core_modules()) > 15
