@@ -4,16 +4,18 @@ The loop ticks at the scenario's rate on a grid shared by every process (tick k 
 epoch + k T / time_scale, simulated time k T): no drift; late ticks are counted, and periods
 missed entirely are skipped and integrated over. At each tick the agent
 
-1. receives: takes the coordination messages that arrived from its neighbours (polled, not
-   called back: callbacks wake a Python thread per message), passes each through its link's
-   injected faults, and applies the ones that are due (and the target's positions, if it tracks
-   the target);
-2. publishes its own (w1, w2) at the tick's time, and telemetry for the monitor at a lower rate;
+1. receives: takes what arrived from each neighbour (and the target, if it tracks it), checks
+   each message's form (dgvf.runtime.protocol) and values (dgvf.runtime.admission), passes the
+   admitted ones through the link's injected faults and applies those that are due;
+2. publishes its own w at the tick's time, and telemetry for the monitor at a lower rate;
 3. integrates its plant and virtual coordinates to the next tick with the field, each
-   neighbour's value predicted to the present and silent neighbours left out.
+   neighbour's value predicted to the present and silent neighbours left out; a step that fails
+   or leaves the bounds is refused and the robot holds its last good state (agent/plant.py).
 
-It knows only its own state and its neighbours' messages. SIGINT or SIGTERM ends it at the next
-tick with its session closed.
+Inputs are bounded: each subscription is a ring of a few messages, newest kept, so a flood on one
+key costs that key's messages only and never delays the others (the Python side sees at most
+the ring per tick). It knows only its own state and its neighbours' messages. SIGINT or SIGTERM
+ends it at the next tick with its session closed.
 """
 
 from __future__ import annotations
@@ -23,15 +25,24 @@ import math
 import os
 import sys
 import time
+from collections import Counter
 
-from dgvf.runtime import protocol
 from dgvf.core.estimation import TargetEstimator
+from dgvf.core.limits import derive
+from dgvf.core.scenario.build import Scenario
+from dgvf.runtime import protocol
+from dgvf.runtime.admission import CoordAdmission, PoseAdmission
 from dgvf.runtime.faults import LinkImpairment, link_spec
 from dgvf.runtime.net import Stop, fetch_epoch, open_session
-from dgvf.core.scenario.build import Scenario
+from dgvf.runtime.schedule import LinkSchedule, target_cuts, windows
 
 from .neighbours import Link, NeighbourTable
 from .plant import ClosedLoop
+from .resume import StateFile
+
+# Ring sizes: a neighbour sends one message per tick, the target rate / tick rate per tick.
+COORD_RING = 8
+GUARD_LOG_EVERY = 5.0  # s of wall time between repeated guard reports
 
 
 def log(i: int, text: str) -> None:
@@ -39,104 +50,196 @@ def log(i: int, text: str) -> None:
 
 
 class Agent:
-    def __init__(self, s: Scenario, i: int, time_scale: float):
+    def __init__(self, s: Scenario, i: int, time_scale: float, external_faults: bool = False,
+                 state_file: str | None = None):
         net = s.spec.network
         self.s, self.i, self.n = s, i, s.n
         self.keys = protocol.Keys(s.name)
+        self.inc = protocol.new_incarnation()
+        self.seq = 0
         self.period = 1.0 / net.rate_hz           # simulated seconds per tick
         self.period_wall = self.period / time_scale
         self.telemetry_every = max(1, round(net.rate_hz / net.telemetry_hz))
         self.stats_every = max(1, round(net.rate_hz))  # about once per simulated second
         self.neighbours = s.graph.neighbours[i]
+        self.limits = limits = derive(s)
+        speeds = (s.spec.speeds.w1, s.spec.speeds.w2)
+        # a neighbour's tick may run ahead of ours by a period, its clock by the allowed skew
+        lead = 2 * self.period + limits.clock_skew * time_scale
+        self.rejected: Counter[str] = Counter()   # every input dropped, by reason
+        self.validator = protocol.Validator()
+        self.validator.rejected = self.rejected
         faults = s.spec.faults
+        seed = faults.seed if faults is not None else 0
+        ws = windows(faults)
         self.links = []
         for j in self.neighbours:
             spec = link_spec(faults, i, j)
-            imp = LinkImpairment(spec, faults.seed, i, j, time_scale) if spec.active else None
-            self.links.append(Link(j, (s.w1_ref[j], s.w2_ref[j]), imp,
-                                   loss_gap_limit=max(1, math.ceil(net.neighbour_timeout * net.rate_hz))))
-        self.table = NeighbourTable(self.links, (s.spec.speeds.w1, s.spec.speeds.w2),
-                                    net.neighbour_timeout, net.prediction == "nominal", self.period)
+            imp = LinkImpairment(spec, seed, i, j, time_scale) if spec.active else None
+            ref = (s.w1_ref[j], s.w2_ref[j])
+            self.links.append(Link(j, ref, CoordAdmission(limits, speeds, ref, lead, self.period), imp,
+                                   loss_gap_limit=max(1, math.ceil(net.neighbour_timeout * net.rate_hz)),
+                                   schedule=LinkSchedule(ws, i, j, seed, time_scale, network=not external_faults),
+                                   rejected=self.rejected))
+        self.table = NeighbourTable(self.links, speeds, net.neighbour_timeout, net.prediction == "nominal",
+                                    self.period)
         self.estimator = None
+        self.target_admission = None
+        self.target_cuts = [] if external_faults else target_cuts(ws, i)
         target_fn = None
         tracking = s.group_of(i).tracking
         if tracking is not None:
             est = self.estimator = TargetEstimator(self.n, tracking.estimator.window, tracking.estimator.order)
             target_fn = est.estimate if tracking.feed_forward else (lambda t: (est.latest(), None))
-        self.loop = ClosedLoop(s, i, self.table, target_fn)
-        self.validator = protocol.Validator()
-        self.ticks = self.late = self.skipped = self.sent = self.substeps = self.rejected_other = 0
+            self.target_admission = PoseAdmission(limits, limits.target_speed, s.spec.target.noise_std, lead,
+                                                  1.0 / s.spec.target.rate_hz)
+            self.target_ring = max(8, 2 * math.ceil(s.spec.target.rate_hz / net.rate_hz) + 4)
+        self.loop = ClosedLoop(s, i, self.table, target_fn, limits)
+        self.state_file = StateFile(state_file, self.n + 3) if state_file else None
+        self.ticks = self.late = self.skipped = self.sent = self.substeps = 0
+        self.epoch = 0.0
+        self._told: set[str] = set()
+        self._guard_logged = -math.inf
+
+    # --- network ----------------------------------------------------------------------------------
 
     def declare(self, session) -> None:
         import zenoh
-        from zenoh.handlers import FifoChannel
+        from zenoh.handlers import RingChannel
 
         keys, drop = self.keys, zenoh.CongestionControl.DROP
         self.pub = session.declare_publisher(keys.coord(self.i), congestion_control=drop,
                                              priority=zenoh.Priority.REAL_TIME, express=True)
         self.pub_state = session.declare_publisher(keys.state(self.i), congestion_control=drop)
         self.pub_stats = session.declare_publisher(keys.stats(self.i), congestion_control=drop)
-        self.subs = [(link, session.declare_subscriber(keys.coord(link.sender), FifoChannel(256)))
+        self.subs = [(link, session.declare_subscriber(keys.coord(link.sender), RingChannel(COORD_RING)))
                      for link in self.links]
         self.target_sub = None
         self.subscribed = [keys.coord(j) for j in self.neighbours]
         if self.estimator is not None:
             key = keys.pose(self.s.spec.target.name)
-            self.target_sub = session.declare_subscriber(key, FifoChannel(1024))
+            self.target_sub = session.declare_subscriber(key, RingChannel(self.target_ring))
             self.subscribed.append(key)
         self.token = session.liveliness().declare_token(keys.alive("agent", self.i))
 
     def receive(self, now: float, t: float) -> None:
+        """Everything in the rings (at most their sizes: nothing can make this take longer)."""
         for link, sub in self.subs:
             while (sample := sub.try_recv()) is not None:
-                self.accept(link, sample.payload.to_bytes(), now)
+                self.accept(link, sample.payload.to_bytes(), now, t)
         if self.target_sub is not None:
             while (sample := self.target_sub.try_recv()) is not None:
-                pose = self.validator.pose(sample.payload.to_bytes(), self.n)
-                if pose is None:
-                    self.rejected_other += 1
-                else:
-                    self.estimator.update(pose.t_sim, tuple(pose.p))
-        self.table.release(now, t)
+                self.accept_pose(sample.payload.to_bytes(), now, t)
 
-    def accept(self, link: Link, payload: bytes, now: float) -> None:
-        """One coordination message off the network: validated, or counted and dropped."""
-        msg = self.validator.coord(payload, link.sender)
+    # --- inputs -----------------------------------------------------------------------------------
+
+    def accept(self, link: Link, payload: bytes, now: float, t: float) -> None:
+        """One coordination message off the network: admitted, or counted and dropped."""
+        msg = self.validator.coord(payload, link.sender, 2)
         if msg is None:
             link.rejected += 1
-        else:
-            link.arrive(msg, now)
+            self._tell(f"agent {link.sender}", self.validator.last, None, t)
+        elif (reason := link.arrive(msg, now, t)) is not None:
+            self._tell(f"agent {link.sender}", reason, msg, t)
 
-    def coord_payload(self, k: int, t: float) -> bytes:
+    def accept_pose(self, payload: bytes, now: float, t: float) -> None:
+        msg = self.validator.pose(payload, self.n)
+        if msg is None:
+            self._tell("the target", self.validator.last, None, t)
+            return
+        if any(w.active(t) for w in self.target_cuts):
+            return
+        reason = self.target_admission.check(msg, t, now)
+        if reason is not None:
+            self.rejected[reason] += 1
+            self._tell("the target", reason, msg, t)
+            return
+        self.target_admission.admit(msg)
+        self.estimator.update(msg.t_sim, tuple(msg.p))
+
+    def _tell(self, source: str, reason: str, msg, t: float) -> None:
+        """One log line per reason (the counts go to the monitor in Stats)."""
+        if reason not in self._told:
+            self._told.add(reason)
+            detail = f" (its time {msg.t_sim:.6g} s, ours {t:.6g} s)" if msg is not None else ""
+            log(self.i, f"dropped a message from {source}: {reason}{detail}; further ones are counted")
+
+    # --- outputs ----------------------------------------------------------------------------------
+
+    def coord_payload(self, t: float) -> bytes:
         n, y, P = self.n, self.loop.y, protocol
-        return P.encode(P.Coord(P.VERSION, self.i, k, t, time.time(), y[n + 1], y[n + 2]))
+        msg = P.Coord(P.VERSION, self.i, self.inc, self.seq, t, time.time(), [y[n + 1], y[n + 2]])
+        self.seq += 1
+        return P.encode(msg)
 
     def state_payload(self, k: int, t: float) -> bytes:
         n, y, P = self.n, self.loop.y, protocol
         F = self.loop.rates(t)
-        return P.encode(P.State(P.VERSION, self.i, k, t, time.time(), list(y[:n]), y[n], y[n + 1], y[n + 2],
-                                F[n + 1], F[n + 2], self.table.active, self.substeps))
+        return P.encode(P.State(P.VERSION, self.i, self.inc, k, t, time.time(), list(y[:n]), y[n],
+                                [y[n + 1], y[n + 2]], [F[n + 1], F[n + 2]], self.table.active,
+                                self.substeps, self.loop.holding))
 
-    def publish(self, k: int, t: float) -> None:
-        self.pub.put(self.coord_payload(k, t))
-        self.sent += 1
-        if k % self.telemetry_every == 0:
-            self.pub_state.put(self.state_payload(k, t))
-
-    def publish_stats(self, t: float) -> None:
+    def stats_payload(self, t: float) -> bytes:
         P = protocol
-        self.pub_stats.put(P.encode(P.Stats(P.VERSION, self.i, t, time.time(), self.ticks, self.late,
-                                            self.skipped, self.sent, self.rejected_other,
-                                            [link.stats() for link in self.links])))
+        return P.encode(P.Stats(P.VERSION, self.i, self.inc, t, time.time(), self.ticks, self.late,
+                                self.skipped, self.sent, self.loop.guard_events, dict(self.rejected),
+                                [link.stats() for link in self.links]))
+
+    # --- the tick ---------------------------------------------------------------------------------
+
+    def start(self, epoch: float, k: int) -> None:
+        """Before the first tick k: resume the plant where an earlier incarnation left it."""
+        self.epoch = epoch
+        self.joined = k == 0 or not self.links   # a late start joins from its neighbours' consensus
+        self.join_deadline = k * self.period + self.s.spec.network.neighbour_timeout
+        self.t_state = k * self.period             # the simulated time the plant state is at
+        if self.state_file is not None and k > 0:
+            rec = self.state_file.read(epoch)
+            if rec is not None and rec[0] <= self.t_state + 1e-9:
+                t_rec, y = rec
+                n = self.n
+                dt = self.t_state - t_rec  # w goes on at w*' meanwhile; the robot itself stood still
+                y = (*y[:n + 1], y[n + 1] + self.loop.speeds[0] * dt, y[n + 2] + self.loop.speeds[1] * dt)
+                if self.loop.resume(y, self.t_state):
+                    log(self.i, f"resumed at x = ({', '.join(f'{c:.3f}' for c in y[:n])}) from {self.state_file.path} "
+                                f"(written at t = {t_rec:.2f} s)")
+
+    def tick(self, k: int, t: float, now: float) -> tuple[bytes | None, bytes | None, bytes | None]:
+        """One tick after receiving: (coordination, telemetry, statistics) payloads to publish."""
+        self.ticks += 1
+        self.table.release(now, t)
+        if not self.joined:
+            self.joined = self.loop.join(t) or t >= self.join_deadline
+            if self.joined:
+                log(self.i, f"joined at t = {t:.2f} s from {self.table.active} neighbours")
+        coord = state = stats = None
+        ready = self.joined and (self.estimator is None or self.estimator.ready)
+        if ready:
+            if self.t_state < t - 1e-12:     # catch up over skipped ticks
+                self.loop.advance(self.t_state, t)
+            coord = self.coord_payload(t)
+            self.sent += 1
+            if k % self.telemetry_every == 0:
+                state = self.state_payload(k, t)
+        if k % self.stats_every == 0:
+            stats = self.stats_payload(t)
+        if ready:
+            self.substeps = self.loop.advance(t, t + self.period)
+            if self.loop.holding and now - self._guard_logged > GUARD_LOG_EVERY:
+                self._guard_logged = now
+                log(self.i, f"holding its last good state at t = {t:.2f} s: {self.loop.last_problem} "
+                            f"({self.loop.guard_events} refused steps so far)")
+        self.t_state = t + self.period        # a robot waiting to start stays where it is
+        if self.state_file is not None:
+            self.state_file.write(self.epoch, self.t_state, self.loop.y)
+        return coord, state, stats
 
     def run(self, epoch: float, stop: Stop) -> None:
-        period, period_wall, net = self.period, self.period_wall, self.s.spec.network
+        period_wall, net = self.period_wall, self.s.spec.network
         k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
-        joined = k == 0 or not self.links   # a late start joins from its neighbours' consensus
-        join_deadline = k * period + net.neighbour_timeout
-        t_state = k * period                # the simulated time the plant state is at
-        log(self.i, f"running as pid {os.getpid()}: {net.rate_hz:g} Hz from tick {k}; "
-                    f"subscribes to: {' '.join(self.subscribed)}")
+        self.start(epoch, k)
+        log(self.i, f"running as pid {os.getpid()} (incarnation {self.inc:08x}): {net.rate_hz:g} Hz "
+                    f"from tick {k}; subscribes to: {' '.join(self.subscribed)}")
         gc.freeze()  # start-up objects never die: keep collections from walking them every tick
         while stop.wait_until(epoch + k * period_wall):
             now = time.time()
@@ -148,38 +251,31 @@ class Agent:
                 lateness -= jump * period_wall
             if lateness > 0.5 * period_wall:
                 self.late += 1
-            self.ticks += 1
-            t = k * period
+            t = k * self.period
             self.receive(now, t)
-            if not joined:
-                joined = self.loop.join(t) or t >= join_deadline
-                if joined:
-                    log(self.i, f"joined at t = {t:.2f} s from {self.table.active} neighbours")
-            ready = joined and (self.estimator is None or self.estimator.ready)
-            if ready:
-                if t_state < t - 1e-12:     # catch up over skipped ticks
-                    self.loop.advance(t_state, t)
-                self.publish(k, t)
-            if k % self.stats_every == 0:
-                self.publish_stats(t)
-            if ready:
-                self.substeps = self.loop.advance(t, t + period)
-                t_state = t + period
-            else:
-                t_state = t + period        # a robot waiting to start stays where it is
+            coord, state, stats = self.tick(k, t, now)
+            if coord is not None:
+                self.pub.put(coord)
+            if state is not None:
+                self.pub_state.put(state)
+            if stats is not None:
+                self.pub_stats.put(stats)
             k += 1
         log(self.i, f"stopping ({stop.reason}) after {self.ticks} ticks, {self.late} late, "
-                    f"{self.skipped} skipped")
+                    f"{self.skipped} skipped; {self.loop.guard_events} refused steps; "
+                    f"dropped: {dict(self.rejected) or 'nothing'}")
 
 
 def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
-        parent_pid: int | None = None) -> int:
+        parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None,
+        external_faults: bool = False, state_file: str | None = None) -> int:
     if not 0 <= i < s.count:
         log(i, f"no robot {i} in {s.name} (0..{s.count - 1})")
         return 2
-    agent = Agent(s, i, time_scale)
+    agent = Agent(s, i, time_scale, external_faults, state_file)
     stop = Stop(parent_pid)
-    session = open_session("client", connect, stop=stop)
+    session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
+                           announce=lambda text: log(i, text))
     try:
         agent.declare(session)
         if epoch is None:
@@ -189,4 +285,6 @@ def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, tim
         agent.token.undeclare()
         return 0
     finally:
+        if agent.state_file is not None:
+            agent.state_file.close()
         session.close()

@@ -1,54 +1,85 @@
-"""What an agent knows about its neighbours: their last (w1, w2), held and predicted, per link.
+"""What an agent knows about its neighbours: their last w, held and predicted, per link.
 
-A message becomes usable when the link's impairment (dgvf.runtime.faults) releases it; the newest sample
-time wins, so reordered or duplicated copies never move a value back. A neighbour silent for
-longer than the scenario's timeout leaves the consensus sum until it speaks again.
+A message off the network is admitted (dgvf.runtime.admission) or counted and dropped; an
+admitted one passes the link's faults (the static ones and the scheduled windows) and becomes
+usable when they release it. The newest sample time wins, so reordered or duplicated copies
+never move a value back. A neighbour silent for longer than the scenario's timeout leaves the
+consensus sum until it speaks again.
 """
 
 from __future__ import annotations
 
 import heapq
 import itertools
+from collections import Counter
 
+from dgvf.runtime.admission import CoordAdmission
 from dgvf.runtime.faults import LinkImpairment
-from dgvf.runtime.protocol import Coord, LinkStats, age_bin, empty_age_histogram, empty_histogram, latency_bin
+from dgvf.runtime.protocol import (
+    Coord,
+    LinkStats,
+    age_bin,
+    empty_age_histogram,
+    empty_histogram,
+    latency_bin,
+)
+from dgvf.runtime.schedule import LinkSchedule
 
 
 class Link:
     """The link into this agent from one neighbour."""
 
-    def __init__(self, sender: int, ref: tuple[float, float], impairment: LinkImpairment | None,
-                 loss_gap_limit: int):
+    def __init__(self, sender: int, ref: tuple[float, ...], admission: CoordAdmission,
+                 impairment: LinkImpairment | None, loss_gap_limit: int,
+                 schedule: LinkSchedule | None = None, rejected: Counter | None = None):
         self.sender = sender
-        self.ref = ref                      # the neighbour's reference offsets (w1*_j, w2*_j)
+        self.ref = ref                      # the neighbour's reference offsets w*_j
+        self.admission = admission
         self.impairment = impairment
+        self.schedule = schedule if schedule is not None and not schedule.empty else None
         self.loss_gap_limit = loss_gap_limit
+        self.reasons = rejected if rejected is not None else Counter()  # shared by the agent's inputs
         self.value: Coord | None = None     # the sample in use
         self._pending: list = []            # (release wall time, order, Coord)
         self._order = itertools.count()
-        self.max_seq = -1
-        self.received = self.lost = self.rejected = self.stale = 0
+        self.received = self.lost = self.rejected = self.stale = self.cut = 0
         self.latency = empty_histogram()
         self.age = empty_age_histogram()
 
-    def arrive(self, msg: Coord, now: float) -> None:
-        """A decoded message from the network at wall time ``now``."""
+    def reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.reasons[reason] += 1
+
+    def arrive(self, msg: Coord, now: float, t_sim: float) -> str | None:
+        """A decoded message from the network at wall time ``now``, the receiver's sim time
+        ``t_sim``; returns why it was refused, or None."""
+        reason = self.admission.check(msg, t_sim, now)
+        if reason is not None:
+            self.reject(reason)
+            return reason
+        previous = self.admission.admit(msg)
         self.received += 1
-        if self.max_seq >= 0 and msg.seq > self.max_seq + 1:
-            gap = msg.seq - self.max_seq - 1
-            if gap <= self.loss_gap_limit:  # longer silences are outages, not losses
+        if previous is not None:
+            gap = msg.seq - previous[1] - 1
+            if 0 < gap <= self.loss_gap_limit:  # longer silences are outages, not losses
                 self.lost += gap
-        self.max_seq = max(self.max_seq, msg.seq)
-        if self.impairment is None:  # no injected faults: usable at once
+        impairment = self.impairment
+        if self.schedule is not None:
+            if self.schedule.cut(t_sim):
+                self.cut += 1
+                return None
+            impairment = self.schedule.impairment(t_sim) or impairment
+        if impairment is None:  # no injected faults: usable at once
             self._use(msg, now)
-            return
-        for t in self.impairment.admit(now):
+            return None
+        for t in impairment.admit(now):
             heapq.heappush(self._pending, (t, next(self._order), msg))
+        return None
 
     def _use(self, msg: Coord, now: float) -> None:
         if self.value is None or msg.t_sim > self.value.t_sim:
             self.value = msg
-            self.latency[latency_bin((now - msg.t_wall) * 1000.0)] += 1
+            self.latency[latency_bin(max(0.0, now - msg.t_wall) * 1000.0)] += 1
         elif msg.t_sim < self.value.t_sim:
             self.stale += 1
 
@@ -59,15 +90,21 @@ class Link:
     def fresh(self, t_sim: float, timeout: float) -> bool:
         return self.value is not None and t_sim - self.value.t_sim <= timeout
 
+    def _impairments(self):
+        if self.impairment is not None:
+            yield self.impairment
+        if self.schedule is not None:
+            yield from (imp for _, imp in self.schedule.impaired)
+
     def stats(self) -> LinkStats:
-        imp = self.impairment
-        return LinkStats(self.sender, self.received, self.lost, self.rejected,
-                         imp.dropped if imp else 0, imp.duplicated if imp else 0, self.stale,
-                         list(self.latency), list(self.age))
+        dropped = self.cut + sum(imp.dropped for imp in self._impairments())
+        duplicated = sum(imp.duplicated for imp in self._impairments())
+        return LinkStats(self.sender, self.received, self.lost, self.rejected, dropped, duplicated,
+                         self.stale, list(self.latency), list(self.age))
 
 
 class NeighbourTable:
-    def __init__(self, links: list[Link], speeds: tuple[float, float], timeout: float, predict: bool,
+    def __init__(self, links: list[Link], speeds: tuple[float, ...], timeout: float, predict: bool,
                  period: float):
         self.links = {link.sender: link for link in links}
         self.period = period  # simulated seconds per tick: information age is counted in periods
@@ -93,23 +130,23 @@ class NeighbourTable:
         s1, s2 = self.speeds if self.predict else (0.0, 0.0)
         S1 = S2 = 0.0
         for link in self._active:
-            v = link.value
-            age = t_sim - v.t_sim
-            S1 += v.w1 + s1 * age - link.ref[0]
-            S2 += v.w2 + s2 * age - link.ref[1]
+            w = link.value.w
+            age = t_sim - link.value.t_sim
+            S1 += w[0] + s1 * age - link.ref[0]
+            S2 += w[1] + s2 * age - link.ref[1]
         return len(self._active), S1, S2
 
     def values_at(self, t_sim: float) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
         """[(w1_j(t), w1*_j)], [(w2_j(t), w2*_j)] for the active neighbours, predicted to t_sim.
 
-        Each sample is (w1, w2) at its own time t_j; on the path w_j grows at w*', so the value
-        now is w_j + w*' (t - t_j) (holding it instead biases the consensus by w*' times the age).
+        Each sample is w at its own time t_j; on the path w_j grows at w*', so the value now is
+        w_j + w*' (t - t_j) (holding it instead biases the consensus by w*' times the age).
         """
         s1, s2 = self.speeds if self.predict else (0.0, 0.0)
         out1, out2 = [], []
         for link in self._active:
-            v = link.value
-            age = t_sim - v.t_sim
-            out1.append((v.w1 + s1 * age, link.ref[0]))
-            out2.append((v.w2 + s2 * age, link.ref[1]))
+            w = link.value.w
+            age = t_sim - link.value.t_sim
+            out1.append((w[0] + s1 * age, link.ref[0]))
+            out2.append((w[1] + s2 * age, link.ref[1]))
         return out1, out2

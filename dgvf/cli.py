@@ -67,6 +67,8 @@ def cmd_sim(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from dgvf.runtime.cli import positive
+
     parser = argparse.ArgumentParser(
         prog="dgvf", description="Distributed guiding vector fields: formations, enclosing and "
         "circumnavigation for fleets of robots, one process per robot over Zenoh.")
@@ -82,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sim", help="simulate all robots in one process (vectorized)")
     p.add_argument("scenario", help="a scenario file or a built-in name (see `dgvf list`)")
-    p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--duration", type=positive, help="simulated seconds (default: the scenario's)")
     p.add_argument("--summary", type=Path, help="write the summary JSON here")
     p.add_argument("--plot", type=Path, metavar="DIR", help="write PNG figures into DIR")
     _scenario_args(p)

@@ -1,23 +1,37 @@
-"""The monitor's computation: errors on time-aligned samples, message statistics, the summary.
+"""The monitor's computation: errors on time-aligned samples, message statistics, faults, the summary.
 
 Agents publish telemetry at ticks of a grid they all share (tick k at simulated time k T), so the
 monitor compares values taken at one instant: a sample is the set of states with the same tick.
-It is evaluated once every live agent has reported, or when newer samples show that the missing
-ones are not coming. Path errors use the target's published positions interpolated to the
-sample's time when the robots track the target.
+It is evaluated once every robot has reported, or when newer samples show that the missing
+ones are not coming; with the epoch known, a tick at which nobody reported becomes an empty
+sample once its time has passed, so a fleet that went silent is seen as such. A sample is
+complete when every robot of the scenario reported; only complete samples can be within
+tolerance. Path errors use the target's published positions interpolated to the sample's time
+when the robots track the target.
+
+Restarts are told by incarnation (an agent that reports with a new one started again), not by
+liveliness, which a router restart takes away from every agent at once.
+
+Inputs are believed as the agents believe theirs (dgvf.runtime.admission): nothing from the
+future (once the epoch is known), no target position it could not have reached, no telemetry
+whose tick and time disagree. Without that, one forged message could take over the view.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
-from collections import deque
-from dataclasses import dataclass
+import time
+from collections import Counter, deque
+from dataclasses import dataclass, field
 
 from dgvf.core import metrics
-from dgvf.runtime import protocol
 from dgvf.core.backend import SCALAR
+from dgvf.core.limits import derive
 from dgvf.core.scenario.build import Scenario
+from dgvf.runtime import protocol
+from dgvf.runtime.admission import PoseAdmission
+from dgvf.runtime.schedule import windows
 
 
 @dataclass
@@ -31,6 +45,7 @@ class Sample:
     speed1: list[float]          # per robot
     speed2: list[float]
     target: tuple[float, ...] | None
+    complete: bool               # every robot reported
 
     @property
     def path_max(self) -> float:
@@ -47,36 +62,74 @@ def _nanmax(values):
     return max(vals) if vals else math.nan
 
 
+@dataclass
+class Fault:
+    """A scheduled fault as the monitor saw it: planned window, and the launcher's actual times."""
+
+    index: int
+    kind: str
+    robots: list[int]
+    text: str
+    planned: tuple[float, float]
+    started_at: float | None = None
+    healed_at: float | None = None
+    seen: set = field(default_factory=set)
+
+
 class Observer:
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, time_scale: float = 1.0):
         s = self.s = scenario
         self.n = s.n
         self.edges = s.graph.edges
         self.dynamics = [s.robot_dynamics(i) for i in range(s.count)]
         self.telemetry_ticks = max(1, round(s.spec.network.rate_hz / s.spec.network.telemetry_hz))
+        self.period = 1.0 / s.spec.network.rate_hz
         self.buckets: dict[int, dict[int, protocol.State]] = {}
         self.done_tick = -1
+        self.first_tick: int | None = None   # empty samples are made from here on (set with the epoch)
         self.poses: deque[tuple[float, tuple[float, ...]]] = deque(maxlen=20000)
         self.stats: dict[int, protocol.Stats] = {}
         self.alive: set[int] = set()
-        self.seen: set[int] = set()
-        self.restarts = 0
+        self.incarnation: dict[int, int] = {}
+        self.restarts: Counter[int] = Counter()
         self.events: list[tuple[float, str, str]] = []  # (t_sim, level, text)
+        self.faults = {w.index: Fault(w.index, w.kind, w.robots, w.describe(), (w.start, w.end))
+                       for w in windows(s.spec.faults)}
         self.times: list[float] = []
         self.path_max: list[float] = []
         self.coord_max: list[float] = []
+        self.complete: list[bool] = []
         self.last: Sample | None = None
+        self.last_complete: Sample | None = None
         self.validator = protocol.Validator()
         self.latest_t = 0.0
+        self.t_now: float | None = None   # the simulated clock, once the epoch is known
+        limits = derive(s)
+        self.lead = 2 * self.period + limits.clock_skew * time_scale
+        self.pose_admission = None
+        if s.spec.target is not None:
+            self.pose_admission = PoseAdmission(limits, limits.target_speed, s.spec.target.noise_std, self.lead,
+                                                1.0 / s.spec.target.rate_hz)
 
     # --- inputs -----------------------------------------------------------------------------------
 
-    def add_state(self, payload: bytes, key: str) -> None:
-        msg = self.validator.state(payload, protocol.Keys.agent_id(key), self.n)
+    def add_state(self, payload: bytes, key: str) -> str | None:
+        """A telemetry message; returns an event text when it shows a restart."""
+        msg = self.validator.state(payload, protocol.Keys.agent_id(key), self.n, 2)
         if msg is None or msg.tick <= self.done_tick or not 0 <= msg.id < self.s.count:
-            return
+            return None
+        if abs(msg.t_sim - msg.tick * self.period) > 1e-6 * (1.0 + msg.t_sim):
+            return self.validator.reject("tick and time disagree")
+        if self.t_now is not None and msg.t_sim > self.t_now + self.lead:
+            return self.validator.reject("from the future")
         self.buckets.setdefault(msg.tick, {})[msg.id] = msg
         self.latest_t = max(self.latest_t, msg.t_sim)
+        known = self.incarnation.get(msg.id)
+        self.incarnation[msg.id] = msg.inc
+        if known is not None and known != msg.inc:
+            self.restarts[msg.id] += 1
+            return self.event(msg.t_sim, "INFO", f"agent {msg.id} restarted (new incarnation {msg.inc:08x})")
+        return None
 
     def add_stats(self, payload: bytes, key: str) -> None:
         msg = self.validator.stats(payload, protocol.Keys.agent_id(key))
@@ -85,28 +138,61 @@ class Observer:
 
     def add_pose(self, payload: bytes) -> None:
         msg = self.validator.pose(payload, self.n)
-        if msg is not None and (not self.poses or msg.t_sim > self.poses[-1][0]):
+        if msg is None or self.pose_admission is None:
+            return
+        if self.t_now is not None:
+            reason = self.pose_admission.check(msg, self.t_now, time.time())
+            if reason is not None:
+                self.validator.reject(reason)
+                return
+            self.pose_admission.admit(msg)
+        if not self.poses or msg.t_sim > self.poses[-1][0]:
             self.poses.append((msg.t_sim, tuple(msg.p)))
 
+    def add_event(self, payload: bytes) -> str | None:
+        """A fault event from the launcher; returns its text for the recording."""
+        msg = self.validator.event(payload)
+        if msg is None:
+            return None
+        if self.t_now is not None and msg.t_sim > self.t_now + self.lead:
+            return self.validator.reject("from the future")
+        f = self.faults.get(msg.index)
+        if f is not None and msg.phase in ("start", "heal") and msg.phase not in f.seen:
+            f.seen.add(msg.phase)
+            if msg.phase == "start":
+                f.started_at = msg.t_sim
+            else:
+                f.healed_at = msg.t_sim
+        level = "WARN" if msg.phase == "start" else "INFO"
+        return self.event(msg.t_sim, level, msg.text)
+
+    def event(self, t: float, level: str, text: str) -> str:
+        self.events.append((t, level, text))
+        return text
+
     def liveliness(self, key: str, put: bool) -> str | None:
-        """Record a join, loss or restart; returns the event text."""
+        """Record a join or a loss; returns the event text."""
         i = protocol.Keys.agent_id(key)
         if i is None:
             kind = str(key).split("/alive/", 1)[-1]
             text = f"{kind} {'up' if put else 'gone'}"
         elif put:
-            text = f"agent {i} {'restarted' if i in self.seen else 'joined'}"
-            if i in self.seen:
-                self.restarts += 1
-            self.seen.add(i)
+            text = f"agent {i} up"
             self.alive.add(i)
         else:
             self.alive.discard(i)
             text = f"agent {i} lost"
-        self.events.append((self.latest_t, "INFO" if put else "WARN", text))
-        return text
+        return self.event(self.latest_t, "INFO" if put else "WARN", text)
 
     # --- samples ----------------------------------------------------------------------------------
+
+    def start_clock(self, t_now: float) -> None:
+        """The epoch is known (t_now: the simulated time now): inputs are checked against the
+        clock, and from the tick at t_now on, silence makes empty samples."""
+        self.t_now = t_now
+        if self.first_tick is None:
+            step = self.telemetry_ticks
+            self.first_tick = math.ceil(t_now / self.period / step) * step
 
     def target_at(self, t: float) -> tuple[float, ...] | None:
         if not self.poses:
@@ -121,25 +207,37 @@ class Observer:
         u = (t - t0) / (t1 - t0)
         return tuple(a + u * (b - a) for a, b in zip(p0, p1, strict=True))
 
-    def ready(self, final: bool = False) -> list[Sample]:
-        """Samples that are complete, or that newer samples show will stay incomplete."""
+    def ready(self, final: bool = False, t_now: float | None = None, grace: float = 1.0) -> list[Sample]:
+        """Samples that are complete, or that newer samples (or the clock) show will stay incomplete.
+
+        ``t_now``: the simulated time now; ticks older than ``grace`` seconds of it with no report
+        at all become empty samples (only once the clock is started, see start_clock).
+        """
         out = []
-        expected = self.alive if self.alive else set(range(self.s.count))
+        step = self.telemetry_ticks
+        if t_now is not None and self.first_tick is not None:
+            last_due = math.floor((t_now - grace) / self.period / step) * step
+            tick = max(self.first_tick, self.done_tick + step if self.done_tick >= 0 else 0)
+            while tick <= last_due:
+                self.buckets.setdefault(tick, {})
+                tick += step
+        expected = set(range(self.s.count))
         newest = max(self.buckets, default=-1)
         for tick in sorted(self.buckets):
             states = self.buckets[tick]
             complete = expected <= states.keys()
-            stale = newest - tick >= 2 * self.telemetry_ticks
-            if not (complete or stale or final):
+            stale = newest - tick >= 2 * step
+            overdue = t_now is not None and tick * self.period <= t_now - grace
+            if not (complete or stale or overdue or final):
                 break
             del self.buckets[tick]
             self.done_tick = tick
-            out.append(self.evaluate(tick, states))
+            out.append(self.evaluate(tick, states, complete))
         return out
 
-    def evaluate(self, tick: int, states: dict[int, protocol.State]) -> Sample:
-        s, n, nan = self.s, self.n, math.nan
-        t = next(iter(states.values())).t_sim
+    def evaluate(self, tick: int, states: dict[int, protocol.State], complete: bool) -> Sample:
+        s, nan = self.s, math.nan
+        t = tick * self.period if not states else next(iter(states.values())).t_sim
         target = self.target_at(t) if s.tracks_target else None
         path = [nan] * s.count
         speed1 = [nan] * s.count
@@ -149,31 +247,35 @@ class Observer:
             dyn = self.dynamics[i]
             if dyn.f is None and target is None:
                 continue
-            y = (*st.x, st.theta, st.w1, st.w2)
+            y = (*st.x, st.theta, st.w[0], st.w[1])
             fld = dyn.field(y, (target, None) if dyn.f is None else None, SCALAR)
             path[i] = math.sqrt(sum(p * p for p in fld.phi))
-            speed1[i] = abs(st.dw1 - sp.w1)
-            speed2[i] = abs(st.dw2 - sp.w2)
+            speed1[i] = abs(st.dw[0] - sp.w1)
+            speed2[i] = abs(st.dw[1] - sp.w2)
         coord1, coord2 = [], []
         for a, b in self.edges:
             if a in states and b in states:
-                coord1.append(abs((states[a].w1 - s.w1_ref[a]) - (states[b].w1 - s.w1_ref[b])))
-                coord2.append(abs((states[a].w2 - s.w2_ref[a]) - (states[b].w2 - s.w2_ref[b])))
+                coord1.append(abs((states[a].w[0] - s.w1_ref[a]) - (states[b].w[0] - s.w1_ref[b])))
+                coord2.append(abs((states[a].w[1] - s.w2_ref[a]) - (states[b].w[1] - s.w2_ref[b])))
             else:
                 coord1.append(nan)
                 coord2.append(nan)
-        sample = Sample(tick, t, states, path, coord1, coord2, speed1, speed2, target)
+        sample = Sample(tick, t, states, path, coord1, coord2, speed1, speed2, target, complete)
         self.times.append(t)
         self.path_max.append(sample.path_max)
         self.coord_max.append(sample.coord_max)
+        self.complete.append(complete)
         self.last = sample
+        if complete:
+            self.last_complete = sample
         return sample
 
     # --- summary ----------------------------------------------------------------------------------
 
     def messages(self) -> dict:
         sent = received = lost = rejected = dropped = duplicated = stale = 0
-        ticks = late = skipped = 0
+        ticks = late = skipped = guard = 0
+        reasons: Counter[str] = Counter()
         latency = protocol.empty_histogram()
         age = protocol.empty_age_histogram()
         links = {}
@@ -182,11 +284,11 @@ class Observer:
             ticks += st.ticks
             late += st.late_ticks
             skipped += st.skipped_ticks
-            rejected += st.rejected_other
+            guard += st.guard_events
+            reasons.update(st.rejected)
             for link in st.links:
                 received += link.received
                 lost += link.lost
-                rejected += link.rejected
                 dropped += link.dropped_by_faults
                 duplicated += link.duplicated
                 stale += link.stale
@@ -196,13 +298,16 @@ class Observer:
                     "received": link.received, "lost": link.lost, "rejected": link.rejected,
                     "dropped_by_faults": link.dropped_by_faults,
                     "latency_ms": _quantiles(link.latency), "age_ms": self._age_quantiles(link.age)}
+            rejected = sum(reasons.values())
         return {
             "sent": sent, "received": received, "lost": lost, "rejected": rejected,
+            "rejected_by_reason": dict(sorted(reasons.items())),
             "dropped_by_faults": dropped, "duplicated": duplicated, "stale": stale,
             "latency_ms": _quantiles(latency), "information_age_ms": self._age_quantiles(age),
             # a deadline is on time if its tick started within half a period; skipped ones were not
             "ticks": {"total": ticks, "late": late, "skipped": skipped,
                       "on_time_pct": round(100.0 * (ticks - late) / (ticks + skipped), 3) if ticks else None},
+            "guard_events": guard,
             "rejected_at_monitor": dict(self.validator.rejected),
             "links": links,
         }
@@ -211,7 +316,28 @@ class Observer:
         period_ms = 1000.0 / self.s.spec.network.rate_hz
         return _quantiles(hist, lambda h, q: protocol.age_quantile(h, q, period_ms))
 
-    def summary(self) -> dict:
+    def fault_report(self, end: float) -> list[dict]:
+        """Each scheduled fault: when it started and healed, and when the fleet was back within
+        tolerance (checked up to the next fault's start, or the end)."""
+        tol = self.s.spec.tolerances
+        ok = metrics.within(self.path_max, self.coord_max, tol.path, tol.coord, self.complete)
+        faults = sorted(self.faults.values(), key=lambda f: f.planned[0])
+        out = []
+        for j, f in enumerate(faults):
+            started = f.started_at if f.started_at is not None else f.planned[0]
+            healed = f.healed_at if f.healed_at is not None else f.planned[1]
+            nxt = min((g.started_at if g.started_at is not None else g.planned[0] for g in faults[j + 1:]
+                       if (g.started_at if g.started_at is not None else g.planned[0]) > started), default=end)
+            back = metrics.back_within(self.times, ok, healed, nxt) if math.isfinite(healed) else None
+            out.append({"index": f.index, "kind": f.kind, "robots": f.robots, "what": f.text,
+                        "started_at": round(started, 3),
+                        "healed_at": round(healed, 3) if math.isfinite(healed) else None,
+                        "back_within_tolerance_at": None if back is None else round(back, 3),
+                        "recovery_s": None if back is None else round(back - healed, 3),
+                        "times_from_launcher": bool(f.seen)})
+        return out
+
+    def summary(self, status: str = "completed", until: float | None = None) -> dict:
         s = self.s
         tol = s.spec.tolerances
         last = self.last
@@ -222,16 +348,21 @@ class Observer:
             final_coord = (_nanmax(last.coord1), _nanmax(last.coord2))
             final_speed = (_nanmax(last.speed1), _nanmax(last.speed2))
             sim_time = last.t
+        end = until if until is not None else sim_time
         return metrics.summary(
             scenario=s.name, mode="distributed", robots=s.count, sim_time=sim_time,
             path_error_max=final_path, coord_error_max=final_coord, speed_error_max=final_speed,
-            converged=metrics.converged_at(self.times, self.path_max, self.coord_max, tol.path, tol.coord)
-            if self.times else None,
+            converged=metrics.converged_at(self.times, self.path_max, self.coord_max, tol.path, tol.coord,
+                                           self.complete) if self.times else None,
             tolerances=(tol.path, tol.coord),
+            status=status,
             messages=self.messages(),
-            agents={"alive": len(self.alive), "restarts": self.restarts,
-                    "reporting": len(last.states) if last else 0},
-            samples=len(self.times),
+            agents={"alive": len(self.alive), "restarts": sum(self.restarts.values()),
+                    "restarted": {str(i): c for i, c in sorted(self.restarts.items())},
+                    "reporting": len(last.states) if last else 0,
+                    "holding": sorted(i for i, st in (last.states.items() if last else ()) if st.holding)},
+            samples={"total": len(self.times), "complete": sum(self.complete)},
+            faults=self.fault_report(end),
             events=[{"t": round(t, 3), "level": lv, "text": tx} for t, lv, tx in self.events[-200:]])
 
 

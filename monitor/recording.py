@@ -91,7 +91,7 @@ class Recording:
         """2D scenarios are drawn in the z = 0 plane of a 3D view (2D views point y down)."""
         if pts.shape[-1] == 3:
             return pts
-        return np.concatenate([pts, np.zeros(pts.shape[:-1] + (1,))], axis=-1)
+        return np.concatenate([pts, np.zeros((*pts.shape[:-1], 1))], axis=-1)
 
     def event(self, t: float, text: str, level: str = "INFO") -> None:
         self.rec.set_time("sim_time", duration=t)
@@ -136,13 +136,13 @@ class Recording:
                     continue
                 centre = np.array(sample.target[:n])
             else:
-                centre = np.array(dyn.f.jet(st.w1, SCALAR)[0][:n])
+                centre = np.array(dyn.f.jet(st.w[0], SCALAR)[0][:n])
             if dyn.g.period is not None:
                 orbit = self._orbit(dyn.g)
                 strips.append(self._pad(orbit + centre))
                 strip_colors.append(self.colors[i])
             else:
-                points.append(self._pad(centre + np.array(dyn.g.jet(st.w2, SCALAR)[0][:n])))
+                points.append(self._pad(centre + np.array(dyn.g.jet(st.w[1], SCALAR)[0][:n])))
                 point_colors.append(self.colors[i])
         if strips:
             self.rec.log("world/orbits", rr.LineStrips3D(strips, colors=np.array(strip_colors),

@@ -12,13 +12,13 @@ import random
 import sys
 import time
 
+from dgvf.core.scenario.build import Scenario
 from dgvf.runtime import protocol
 from dgvf.runtime.net import Stop, fetch_epoch, open_session
-from dgvf.core.scenario.build import Scenario
 
 
 def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
-        parent_pid: int | None = None) -> int:
+        parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None) -> int:
     spec = s.spec.target
     if spec is None:
         print(f"target: {s.name} has no [target] section", file=sys.stderr)
@@ -31,14 +31,20 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
     period_wall = period / time_scale
     noise = random.Random(f"{s.spec.seed}/target/noise")
     stop = Stop(parent_pid)
-    session = open_session("client", connect, stop=stop)
+    inc = protocol.new_incarnation()
+    seq = 0
+
+    def say(text):
+        print(f"target: {text}", file=sys.stderr, flush=True)
+
+    session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
+                           announce=say)
     try:
         pub = session.declare_publisher(keys.pose(spec.name), congestion_control=zenoh.CongestionControl.DROP,
                                         priority=zenoh.Priority.REAL_TIME, express=True)
         token = session.liveliness().declare_token(keys.alive("target", spec.name))
         if epoch is None:
-            epoch = fetch_epoch(session, keys.epoch, stop,
-                                lambda text: print(f"target: {text}", file=sys.stderr, flush=True))
+            epoch = fetch_epoch(session, keys.epoch, stop, say)
             if epoch is None:
                 return 0
         k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
@@ -57,7 +63,8 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
             p = motion.position(t)
             if spec.noise_std > 0:
                 p = tuple(c + noise.gauss(0.0, spec.noise_std) for c in p)
-            pub.put(protocol.encode(protocol.Pose(protocol.VERSION, k, t, time.time(), list(p))))
+            pub.put(protocol.encode(protocol.Pose(protocol.VERSION, inc, seq, t, time.time(), list(p))))
+            seq += 1
             k += 1
         token.undeclare()
         return 0

@@ -1,4 +1,6 @@
-"""Helpers for tests with real processes: start and stop them by pid, find leftovers."""
+"""Helpers for tests with real processes: start and stop them by pid, find leftovers.
+
+Runs as a whole are driven with dgvf.runtime.harness (also used by the benchmarks)."""
 
 from __future__ import annotations
 
@@ -10,6 +12,8 @@ import sys
 import time
 import uuid
 from pathlib import Path
+
+from dgvf.runtime.harness import LiveRun, ask_epoch, errors_from_recording, wait_sim  # noqa: F401 (for tests)
 
 DGVF = [sys.executable, "-m", "dgvf.cli"]
 
@@ -75,3 +79,5 @@ class Processes:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+

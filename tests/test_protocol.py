@@ -1,53 +1,60 @@
 """Messages: small, versioned, validated; a bad message is counted and dropped, never raised."""
 
+import json
 import math
+import os
+import time
 
 import msgspec
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dgvf.runtime import protocol as p
 
 
 def coord(**kw):
-    base = dict(v=p.VERSION, id=3, seq=17, t_sim=1.25, t_wall=1.7e9, w1=12.5, w2=-3.25)
+    base = dict(v=p.VERSION, id=3, inc=0xBEEF, seq=17, t_sim=1.25, t_wall=1.7e9, w=[12.5, -3.25])
     base.update(kw)
     return p.Coord(**base)
 
 
-def test_a_coordination_message_is_small_and_holds_only_w_id_seq_and_times():
+def test_a_coordination_message_is_small_and_holds_only_w_id_counters_and_times():
     raw = p.encode(coord())
-    assert len(raw) < p.MAX_COORD_BYTES
-    assert msgspec.msgpack.decode(raw) == [p.VERSION, 3, 17, 1.25, 1.7e9, 12.5, -3.25]
-    assert p.Validator().coord(raw, sender=3) == coord()
+    assert len(raw) < 64
+    assert msgspec.msgpack.decode(raw) == [p.VERSION, 3, 0xBEEF, 17, 1.25, 1.7e9, [12.5, -3.25]]
+    assert p.Validator().coord(raw, sender=3, m=2) == coord()
+    worst = p.encode(coord(id=10**6, inc=2**32 - 1, seq=2**40, w=[1e300, -1e300]))
+    assert len(worst) < p.MAX_COORD_BYTES
 
 
 @pytest.mark.parametrize("payload, sender, reason", [
     (p.encode(coord(id=4)), 3, "sender does not match key"),
-    (p.encode(coord(v=2)), 3, "version"),
-    (p.encode(coord(w1=math.nan)), 3, "out of range"),
-    (p.encode(coord(t_sim=math.inf)), 3, "out of range"),
-    (p.encode(coord(seq=-1)), 3, "out of range"),
+    (p.encode(coord(v=1)), 3, "version"),
+    (p.encode(coord(w=[math.nan, 0.0])), 3, "not finite"),
+    (p.encode(coord(w=[1.0])), 3, "wrong length"),
+    (p.encode(coord(w=[1.0, 2.0, 3.0])), 3, "wrong length"),
+    (p.encode(coord(t_sim=math.inf)), 3, "not finite"),
+    (p.encode(coord(seq=-1)), 3, "bad counter"),
+    (p.encode(coord(inc=2**32)), 3, "bad counter"),
     (b"\x93\x01\x02\x03", 3, "malformed"),
-    (msgspec.msgpack.encode([1, 3, 17, 1.0, 2.0, "w1", 0.0]), 3, "malformed"),
+    (msgspec.msgpack.encode([2, 3, 1, 17, 1.0, 2.0, ["w1", 0.0]]), 3, "malformed"),
     (b"\x00" * 200, 3, "too large"),
 ])
 def test_bad_messages_are_counted_by_reason(payload, sender, reason):
     v = p.Validator()
-    assert v.coord(payload, sender) is None
-    assert v.rejected == {reason: 1}
+    assert v.coord(payload, sender, 2) is None
+    assert v.rejected == {reason: 1} and v.last == reason
 
 
-@settings(max_examples=400, deadline=None)
-@given(st.binary(max_size=120))
-def test_random_bytes_never_raise(data):
+@pytest.mark.parametrize("payload, reason", [
+    (b"nan", "not finite"), (b"inf", "not finite"), (b"-inf", "not finite"), (b"soon", "malformed"),
+    (b"\xff\xfe", "malformed"), (b"1" * 100, "too large"),
+])
+def test_a_start_signal_that_is_not_a_finite_time_is_refused(payload, reason):
     v = p.Validator()
-    v.coord(data, 0)
-    v.pose(data, 2)
-    v.state(data, 0, 3)
-    v.stats(data, 0)
-    assert sum(v.rejected.values()) <= 4
+    assert v.epoch(payload) is None and v.rejected == {reason: 1}
+    assert v.epoch(b"1765000000.25") == 1765000000.25
 
 
 def test_keys_and_ids():
@@ -85,11 +92,68 @@ def link_stats(**kw):
     return p.LinkStats(**base)
 
 
-@pytest.mark.parametrize("bad", [dict(age=[0] * 3), dict(latency=[1]), dict(lost=-1), dict(age=[-1] * p.AGE_BINS)])
-def test_stats_with_malformed_link_counters_are_dropped(bad):
+def stats(links, **kw):
+    base = dict(v=p.VERSION, id=1, inc=5, t_sim=0.0, t_wall=0.0, ticks=10, late_ticks=0, skipped_ticks=0,
+                sent=10, guard_events=0, rejected={"from the future": 2}, links=links)
+    base.update(kw)
+    return p.Stats(**base)
+
+
+@pytest.mark.parametrize("bad, reason", [
+    (dict(age=[0] * 3), "wrong length"), (dict(latency=[1]), "wrong length"), (dict(lost=-1), "bad counter"),
+    (dict(age=[-1] * p.AGE_BINS), "bad counter")])
+def test_stats_with_malformed_link_counters_are_dropped(bad, reason):
     v = p.Validator()
-    ok = p.Stats(p.VERSION, 1, 0.0, 0.0, 10, 0, 0, 10, 0, [link_stats()])
+    ok = stats([link_stats()])
     assert v.stats(p.encode(ok), 1) == ok
-    raw = p.encode(p.Stats(p.VERSION, 1, 0.0, 0.0, 10, 0, 0, 10, 0, [link_stats(**bad)]))
-    assert v.stats(raw, 1) is None
-    assert v.rejected == {"out of range": 1}
+    assert v.stats(p.encode(stats([link_stats(**bad)])), 1) is None
+    assert v.rejected == {reason: 1}
+
+
+def test_stats_with_a_forged_rejection_table_are_dropped():
+    v = p.Validator()
+    assert v.stats(p.encode(stats([], rejected={"x" * 41: 1})), 1) is None
+    assert v.stats(p.encode(stats([], rejected={"a": -3})), 1) is None
+    assert v.stats(p.encode(stats([], rejected={str(k): 1 for k in range(40)})), 1) is None
+
+
+# --- fuzzing: every decoder, payloads of any content ------------------------------------------------
+# DGVF_FUZZ_EXAMPLES sets the count per decoder (bench/fuzz.py runs 1e5); CI runs a sample.
+FUZZ = int(os.environ.get("DGVF_FUZZ_EXAMPLES", "1500"))
+_atom = st.one_of(st.integers(min_value=-2**63, max_value=2**64 - 1), st.floats(), st.text(max_size=6),
+                  st.binary(max_size=6), st.booleans(), st.none())
+_value = st.one_of(_atom, st.lists(_atom, max_size=4), st.dictionaries(st.text(max_size=4), _atom, max_size=3))
+# msgpack arrays whose head is a valid version, so decoding goes past the first checks
+_shaped = st.lists(_value, min_size=4, max_size=14).map(lambda xs: msgspec.msgpack.encode([p.VERSION, *xs]))
+PAYLOADS = st.one_of(st.binary(max_size=120), _shaped, st.lists(_value, max_size=12).map(msgspec.msgpack.encode))
+DECODERS = {
+    "coord": lambda v, b: v.coord(b, 3, 2),
+    "pose": lambda v, b: v.pose(b, 2),
+    "state": lambda v, b: v.state(b, 3, 3, 2),
+    "stats": lambda v, b: v.stats(b, 3),
+    "event": lambda v, b: v.event(b),
+    "epoch": lambda v, b: v.epoch(b),
+}
+
+
+@pytest.mark.parametrize("name", sorted(DECODERS))
+def test_no_payload_makes_a_decoder_raise(name):
+    decode = DECODERS[name]
+    v = p.Validator()
+    seen = [0]
+
+    @settings(max_examples=FUZZ, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+    @given(PAYLOADS)
+    def fuzz(payload):
+        seen[0] += 1
+        before = sum(v.rejected.values())
+        msg = decode(v, payload)
+        assert (msg is None) == (sum(v.rejected.values()) == before + 1)  # dropped means counted
+
+    t0 = time.perf_counter()
+    fuzz()
+    assert seen[0] >= min(FUZZ, 1000)
+    if report := os.environ.get("DGVF_FUZZ_REPORT"):  # bench/fuzz.py collects these
+        with open(report, "a") as fh:
+            fh.write(json.dumps({"decoder": name, "payloads": seen[0], "seconds": time.perf_counter() - t0,
+                                 "rejected": dict(v.rejected)}) + "\n")

@@ -42,11 +42,16 @@ def test_experiment_converges_with_every_robot_its_own_process(experiment):
     assert summary["converged_at"] is not None, summary
     assert summary["final"]["path_error_max"] <= 0.01
     assert max(summary["final"]["coord_error_max"]) <= 0.02
-    pids = summary["processes"]["pids"]
+    assert summary["status"] == "completed" and summary["processes"]["died"] == []
+    pids = {name: p[0] for name, p in summary["processes"]["pids"].items()}
     agents = {pids[f"agent-{i}"] for i in range(5)}
     assert len(agents) == 5 and len(set(pids.values())) == len(pids) == 8  # router, monitor, target, 5 agents
-    assert summary["agents"] == {"alive": 5, "restarts": 0, "reporting": 5}
-    assert summary["messages"]["rejected"] == 0 and summary["messages"]["dropped_by_faults"] == 0
+    a = summary["agents"]
+    assert (a["alive"], a["restarts"], a["reporting"], a["holding"]) == (5, 0, 5, [])
+    assert summary["samples"]["complete"] == summary["samples"]["total"] > 100
+    m = summary["messages"]
+    assert m["rejected"] == 0 and m["rejected_by_reason"] == {} and m["dropped_by_faults"] == 0
+    assert m["guard_events"] == 0
     assert "recording:" in proc.stdout and "summary:" in proc.stdout
     assert leftovers == []  # no process outlives `dgvf run`
 
@@ -157,9 +162,10 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
     for key, payload in kinds["coord"]:
         assert len(payload) < 64
         fields = msgspec.msgpack.decode(payload)
-        assert [type(f) for f in fields] == [int, int, int, float, float, float, float]
-        version, sender, seq, t_sim, t_wall, w1, w2 = fields
-        assert key == f"dgvf/{s.name}/agent/{sender}/coord" and version == 1 and seq >= 0
+        assert [type(f) for f in fields] == [int, int, int, int, float, float, list]
+        version, sender, incarnation, seq, t_sim, t_wall, w = fields
+        assert [type(c) for c in w] == [float, float]  # (w1, w2) and nothing else
+        assert key == f"dgvf/{s.name}/agent/{sender}/coord" and version == 2 and seq >= 0
     # What each agent listens to: its graph neighbours' coordination keys and the target's pose.
     for i in range(5):
         line = next(x for x in (tmp_path / f"agent-{i}.log").read_text().splitlines() if "subscribes to:" in x)
@@ -186,13 +192,12 @@ def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(t
     finally:
         procs.stop()
     assert summary["agents"]["restarts"] == 0 and summary["agents"]["reporting"] == 5
-    assert summary["sim_time"] >= 20.0
+    assert summary["sim_time"] >= 20.0 and summary["status"] == "completed"
     assert summary["final"]["path_error_max"] <= 0.005
-    ticks = summary["messages"]["ticks"]
-    assert ticks["skipped"] == 0 and ticks["on_time_pct"] > 99.0  # the agents never noticed
-    for i in range(5):
+    assert summary["messages"]["guard_events"] == 0
+    for i in range(5):  # the agents never noticed: never restarted, never held a step
         log = (tmp_path / f"agent-{i}.log").read_text()
-        assert log.count("running as pid") == 1  # never restarted
+        assert log.count("running as pid") == 1 and "holding" not in log
 
 
 def test_no_process_is_left_after_an_interrupt(tmp_path):
@@ -209,6 +214,8 @@ def test_no_process_is_left_after_an_interrupt(tmp_path):
             launcher.kill()
             launcher.wait()
     assert wait_until(lambda: processes_with(env) == [], 10), processes_with(env)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "interrupted"  # never mistaken for a complete run
 
 
 def test_a_dead_child_is_reported_and_nothing_is_left(tmp_path):
@@ -218,7 +225,7 @@ def test_a_dead_child_is_reported_and_nothing_is_left(tmp_path):
     try:
         assert wait_until(lambda: (tmp_path / "logs" / "agent-2.log").exists()
                           and "running as pid" in (tmp_path / "logs" / "agent-2.log").read_text(), 60)
-        pid = int((tmp_path / "logs" / "agent-2.log").read_text().split("running as pid ")[1].split(":")[0])
+        pid = int((tmp_path / "logs" / "agent-2.log").read_text().split("running as pid ")[1].split()[0])
         time.sleep(2.0)
         subprocess.run(["kill", "-9", str(pid)], check=True)
         out, err = launcher.communicate(timeout=120)
@@ -226,11 +233,13 @@ def test_a_dead_child_is_reported_and_nothing_is_left(tmp_path):
         if launcher.poll() is None:
             launcher.kill()
             launcher.wait()
-    assert launcher.returncode == 0, err
+    assert launcher.returncode == 1, err  # a robot died and nobody restarted it: the run failed
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert any("agent-2" in e and "-9" in e for e in summary["processes"]["exited_early"]), summary["processes"]
-    assert b"agent-2" in err
+    assert summary["status"] == "failed"
+    assert any("agent-2" in e and "exit code -9" in e for e in summary["processes"]["died"]), summary["processes"]
+    assert b"agent-2" in err and b"failed" in out
     assert summary["agents"]["alive"] == 4
+    assert summary["converged_at"] is None  # samples without robot 2 are not within tolerance
     assert any(e["text"] == "agent 2 lost" for e in summary["events"])
     assert wait_until(lambda: processes_with(env) == [], 10), processes_with(env)
 
@@ -273,14 +282,17 @@ def test_a_serving_monitor_records_too_and_ends_by_the_clock_without_agents(tmp_
                 return False
 
         assert wait_until(viewer_up, 20), (tmp_path / "monitor.log").read_text()
-        assert monitor.wait(30) == 0
+        assert monitor.wait(30) == 1  # no agent ever reported: the run failed
         log = (tmp_path / "monitor.log").read_text()
-        assert "web viewer at http://127.0.0.1:9090/" in log and "no telemetry for t = 3 s" in log
+        assert "http://127.0.0.1:9090/" in log and "every interface (0.0.0.0)" in log
+        assert "t = 3 s reached, but 5 of 5 robots did not report at the end" in log
         from rerun.chunk import RrdReader
 
         entities = {c.entity_path for c in RrdReader(str(rrd)).stream()}
         assert {"/world/target/path", "/errors/path", "/errors/coord/w1"} <= entities  # the static part
-        assert json.loads((tmp_path / "summary.json").read_text())["agents"]["reporting"] == 0
+        done = json.loads((tmp_path / "summary.json").read_text())
+        assert done["agents"]["reporting"] == 0 and done["status"] == "failed"
+        assert done["samples"]["total"] >= 3 and done["samples"]["complete"] == 0  # empty samples by the clock
     finally:
         procs.stop()
     assert processes_with(env) == []

@@ -22,17 +22,46 @@ def coordination_errors(w: Sequence[float], ref: Sequence[float],
     return [abs((w[i] - ref[i]) - (w[j] - ref[j])) for i, j in edges]
 
 
+def within(path_max: Sequence[float], coord_max: Sequence[float], tol_path: float, tol_coord: float,
+           complete: Sequence[bool] | None = None) -> list[bool]:
+    """Per sample: both errors within tolerance (and, if given, every robot reported)."""
+    ok = [p <= tol_path and c <= tol_coord for p, c in zip(path_max, coord_max, strict=True)]
+    if complete is not None:
+        ok = [a and b for a, b in zip(ok, complete, strict=True)]
+    return ok
+
+
 def converged_at(times: Sequence[float], path_max: Sequence[float],
-                 coord_max: Sequence[float], tol_path: float, tol_coord: float) -> float | None:
-    """First sample time after which both errors stay within tolerance to the end, else None."""
+                 coord_max: Sequence[float], tol_path: float, tol_coord: float,
+                 complete: Sequence[bool] | None = None) -> float | None:
+    """First sample time after which both errors stay within tolerance to the end, else None.
+
+    A sample at which some robot did not report (``complete`` False) is not within tolerance:
+    a fleet with a robot missing has not converged, whatever the others do.
+    """
     t_conv = None
-    for t, p, c in zip(times, path_max, coord_max, strict=True):
-        ok = p <= tol_path and c <= tol_coord
+    for t, ok in zip(times, within(path_max, coord_max, tol_path, tol_coord, complete), strict=True):
         if ok and t_conv is None:
             t_conv = t
         elif not ok:
             t_conv = None
     return t_conv
+
+
+def back_within(times: Sequence[float], ok: Sequence[bool], heal: float, until: float) -> float | None:
+    """After a fault healed at ``heal``: the first sample time from which every sample up to
+    ``until`` (the next fault, or the end) is within tolerance; None if that never happens."""
+    t_back = None
+    seen = False
+    for t, good in zip(times, ok, strict=True):
+        if t < heal - 1e-9 or t > until + 1e-9:
+            continue
+        seen = True
+        if good and t_back is None:
+            t_back = t
+        elif not good:
+            t_back = None
+    return t_back if seen else None
 
 
 def _finite(v):

@@ -1,24 +1,60 @@
-"""Subcommands of the distributed runtime: router, agent, target, monitor, run."""
+"""Subcommands of the distributed runtime: router, agent, target, monitor, run, credentials."""
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from dgvf.runtime.net import DEFAULT_ENDPOINT
 
 
-def _common(p: argparse.ArgumentParser, scenario_option: bool = True) -> None:
-    if scenario_option:
-        p.add_argument("--scenario", required=True, help="a scenario file or a built-in name")
+def positive(text: str) -> float:
+    """An argparse type: a finite number above zero (bad ones exit 2 like every other bad argument)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number above zero, not {text}")
+    return v
+
+
+def finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, not {text}")
+    return v
+
+
+def recording_file(text: str) -> str:
+    p = Path(text)
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a directory; give a file, e.g. {p / 'recording.rrd'}")
+    return text
+
+
+def _network(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--credentials", metavar="DIR",
+                   help="present this process's certificate from DIR (mutual TLS; `dgvf credentials`)")
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="a Zenoh JSON5 configuration to start from (default: $ZENOH_CONFIG if set)")
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", required=True, help="a scenario file or a built-in name")
     p.add_argument("--connect", action="append", metavar="ENDPOINT",
                    help=f"Zenoh router endpoint (repeatable; default {DEFAULT_ENDPOINT})")
-    p.add_argument("--time-scale", type=float, default=1.0, metavar="X",
+    p.add_argument("--time-scale", type=positive, default=1.0, metavar="X",
                    help="simulated seconds per wall second (default 1)")
-    p.add_argument("--epoch", type=float, help="UNIX time of simulated t = 0 (default: ask the launcher)")
+    p.add_argument("--epoch", type=finite, help="UNIX time of simulated t = 0 (default: ask the launcher)")
     p.add_argument("--exit-with-parent", type=int, metavar="PID", help="exit when process PID is gone")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (as for `dgvf sim`)")
+    _network(p)
 
 
 def _load(args):
@@ -31,54 +67,75 @@ def _connect(args) -> list[str]:
     return args.connect or [DEFAULT_ENDPOINT]
 
 
-def _positive_scale(args) -> None:
-    if args.time_scale <= 0:
-        raise SystemExit("error: --time-scale must be positive")
+def _credentials(args, identity: str):
+    from dgvf.runtime.security import Credentials
+
+    return Credentials(Path(args.credentials), identity) if args.credentials else None
 
 
 def cmd_router(args) -> int:
     from dgvf.runtime.router import run
 
-    return run(args.listen or [DEFAULT_ENDPOINT], args.config, args.exit_with_parent)
+    # a configuration file keeps its own endpoints unless --listen is given
+    listen = args.listen or ([] if args.config else [DEFAULT_ENDPOINT])
+    return run(listen, args.config, args.exit_with_parent)
 
 
 def cmd_agent(args) -> int:
     from dgvf.agent.main import run
 
-    _positive_scale(args)
-    return run(_load(args), args.id, _connect(args), args.epoch, args.time_scale, args.exit_with_parent)
+    return run(_load(args), args.id, _connect(args), args.epoch, args.time_scale, args.exit_with_parent,
+               credentials=_credentials(args, f"agent-{args.id}"), zenoh_config=args.zenoh_config,
+               external_faults=args.external_faults, state_file=args.state_file)
 
 
 def cmd_target(args) -> int:
     from dgvf.target.main import run
 
-    _positive_scale(args)
-    return run(_load(args), _connect(args), args.epoch, args.time_scale, args.exit_with_parent)
+    return run(_load(args), _connect(args), args.epoch, args.time_scale, args.exit_with_parent,
+               credentials=_credentials(args, "target"), zenoh_config=args.zenoh_config)
 
 
 def cmd_monitor(args) -> int:
     from dgvf.monitor.main import run
 
-    _positive_scale(args)
     return run(_load(args), _connect(args), record=args.record, summary=args.summary, spawn=args.spawn,
                serve=args.serve, until=args.until, parent_pid=args.exit_with_parent,
-               status=not args.no_status, epoch=args.epoch, time_scale=args.time_scale)
+               status=not args.no_status, epoch=args.epoch, time_scale=args.time_scale,
+               credentials=_credentials(args, "monitor"), zenoh_config=args.zenoh_config)
 
 
 def cmd_run(args) -> int:
     from dgvf.runtime.launch import run
 
-    if args.time_scale <= 0:
-        raise SystemExit("error: --time-scale must be positive")
+    if args.credentials and args.secure:
+        raise SystemExit("error: give --credentials DIR (existing ones) or --secure (make new ones), not both")
     return run(args.scenario, args.overrides, duration=args.duration, time_scale=args.time_scale,
                record=args.record, summary=args.summary, out_dir=args.out, delay_ms=args.delay_ms,
-               jitter_ms=args.jitter_ms, loss_pct=args.loss_pct, start_timeout=args.start_timeout)
+               jitter_ms=args.jitter_ms, loss_pct=args.loss_pct, start_timeout=args.start_timeout,
+               router=args.router, credentials=args.credentials, secure=args.secure, restart=args.restart,
+               zenoh_config=args.zenoh_config)
+
+
+def cmd_credentials(args) -> int:
+    from dgvf.core.scenario.build import load
+    from dgvf.runtime import security
+
+    s = load(args.scenario, args.overrides)
+    hosts = args.router_host or ["localhost", "127.0.0.1"]
+    listen = args.listen or ["tls/0.0.0.0:7447"]
+    written = security.make(s, Path(args.out), hosts, listen)
+    print(f"{len(written) - 1} certificates of {s.name} (CA: {written[0]}) and the router's configuration "
+          f"{written[-1]}: start the router with `dgvf router --config {written[-1]}` or "
+          f"`zenohd -c {written[-1]}`, and every process with `--credentials {args.out}` and "
+          f"`--connect tls/{hosts[0]}:PORT`")
+    return 0
 
 
 def add_commands(sub) -> None:
     p = sub.add_parser("router", help="run an embedded Zenoh router")
     p.add_argument("--listen", action="append", metavar="ENDPOINT",
-                   help=f"endpoint to listen on (repeatable; default {DEFAULT_ENDPOINT})")
+                   help=f"endpoint to listen on (repeatable; default {DEFAULT_ENDPOINT}, or the file's)")
     p.add_argument("--config", help="a Zenoh JSON5 configuration file (ACL, authentication, ...)")
     p.add_argument("--exit-with-parent", type=int, metavar="PID", help="exit when process PID is gone")
     p.set_defaults(func=cmd_router)
@@ -86,6 +143,11 @@ def add_commands(sub) -> None:
     p = sub.add_parser("agent", help="run one robot as its own process")
     p.add_argument("--id", type=int, required=True, help="the robot's id (0-based)")
     _common(p)
+    p.add_argument("--state-file", metavar="FILE",
+                   help="keep the simulated plant's state here, and resume from it after a restart")
+    p.add_argument("--external-faults", action="store_true",
+                   help="scheduled network faults (partition, isolate, link loss) are made in the network "
+                        "(containers), so do not apply them here")
     p.set_defaults(func=cmd_agent)
 
     p = sub.add_parser("target", help="publish the target's pose")
@@ -94,27 +156,48 @@ def add_commands(sub) -> None:
 
     p = sub.add_parser("monitor", help="observe a swarm: errors, statistics, Rerun recording, summary")
     _common(p)
-    p.add_argument("--record", help="write a Rerun recording (.rrd) here")
-    p.add_argument("--summary", help="write the summary JSON here (at the end, and every 5 s)")
+    p.add_argument("--record", type=recording_file, help="write a Rerun recording (.rrd) here")
+    p.add_argument("--summary", help="write the summary JSON here (every second, and at the end)")
     view = p.add_mutually_exclusive_group()
     view.add_argument("--spawn", action="store_true", help="open a Rerun viewer")
-    view.add_argument("--serve", action="store_true", help="serve a Rerun web viewer")
-    p.add_argument("--until", type=float, metavar="T", help="finish after the sample at simulated time T")
+    view.add_argument("--serve", action="store_true", help="serve a Rerun web viewer (on every interface)")
+    p.add_argument("--until", type=positive, metavar="T", help="finish after the sample at simulated time T")
     p.add_argument("--no-status", action="store_true", help="no live status line")
     p.set_defaults(func=cmd_monitor)
 
     p = sub.add_parser("run", help="run a scenario with every robot its own process")
     p.add_argument("scenario", help="a scenario file or a built-in name (see `dgvf list`)")
-    p.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
-    p.add_argument("--time-scale", type=float, default=1.0, metavar="X",
+    p.add_argument("--duration", type=positive, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--time-scale", type=positive, default=1.0, metavar="X",
                    help="simulated seconds per wall second (default 1)")
-    p.add_argument("--record", help="the Rerun recording (default OUT/recording.rrd)")
+    p.add_argument("--record", type=recording_file, help="the Rerun recording (default OUT/recording.rrd)")
     p.add_argument("--summary", help="the summary JSON (default OUT/summary.json)")
     p.add_argument("--out", help="directory for the recording, summary and logs (default out/NAME-TIME)")
-    p.add_argument("--delay-ms", type=float, help="inject this delay on every link (ms, netem's delay)")
-    p.add_argument("--jitter-ms", type=float, help="... with this jitter (ms)")
-    p.add_argument("--loss-pct", type=float, help="inject this loss on every link (percent)")
-    p.add_argument("--start-timeout", type=float, help="seconds to wait for every agent to come up")
+    p.add_argument("--delay-ms", type=positive, help="inject this delay on every link (ms, netem's delay)")
+    p.add_argument("--jitter-ms", type=positive, help="... with this jitter (ms)")
+    p.add_argument("--loss-pct", type=finite, help="inject this loss on every link (percent)")
+    p.add_argument("--start-timeout", type=positive, help="seconds to wait for every agent to come up")
+    p.add_argument("--restart", choices=["never", "on-failure"], default="never",
+                   help="restart an agent (or the target) that dies, with backoff (default never)")
+    p.add_argument("--router", metavar="ENDPOINT",
+                   help="use this running router (zenohd, say) instead of starting one")
+    p.add_argument("--secure", action="store_true",
+                   help="make credentials (OUT/credentials) and run a closed network: mutual TLS, "
+                        "access control from the scenario")
+    _network(p)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (as for `dgvf sim`)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("credentials", help="make a CA, a certificate per process and the router's "
+                                           "access control for a scenario")
+    p.add_argument("scenario", help="a scenario file or a built-in name")
+    p.add_argument("--out", required=True, metavar="DIR", help="where to write them")
+    p.add_argument("--router-host", action="append", metavar="NAME",
+                   help="a name or address clients dial the router by (repeatable; default localhost, "
+                        "127.0.0.1)")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="the router's listen endpoint (default tls/0.0.0.0:7447)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key (as for `dgvf sim`)")
+    p.set_defaults(func=cmd_credentials)

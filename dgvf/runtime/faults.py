@@ -21,40 +21,8 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
 
-from dgvf.core.scenario import schema as sc
-
-
-@dataclass(frozen=True)
-class LinkSpec:
-    delay: sc.Delay | None = None
-    loss: sc.Loss | None = None
-    loss_gemodel: sc.LossGemodel | None = None
-    duplicate: sc.Duplicate | None = None
-    reorder: sc.Reorder | None = None
-
-    @property
-    def active(self) -> bool:
-        return any(v is not None for v in (self.delay, self.loss, self.loss_gemodel, self.duplicate,
-                                           self.reorder))
-
-
-def link_spec(faults: sc.Faults | None, receiver: int, sender: int) -> LinkSpec:
-    """The faults on the link into ``receiver`` from ``sender``: the base, then matching overrides."""
-    if faults is None:
-        return LinkSpec()
-    fields = {k: getattr(faults, k) for k in ("delay", "loss", "loss_gemodel", "duplicate", "reorder")}
-    for link in faults.links:
-        if (link.to is None or receiver in link.to) and (link.from_ is None or sender in link.from_):
-            for k in fields:
-                if getattr(link, k) is not None:
-                    fields[k] = getattr(link, k)
-                    if k == "loss":
-                        fields["loss_gemodel"] = None
-                    elif k == "loss_gemodel":
-                        fields["loss"] = None
-    return LinkSpec(**fields)
+from dgvf.core.scenario.links import LinkSpec, link_spec  # noqa: F401 (re-exported)
 
 
 class _Correlated:

@@ -1,9 +1,15 @@
 """Zenoh sessions and process plumbing shared by the router, agents, target, monitor and launcher.
 
-Pitfalls handled here (notes/zenoh.md): multicast scouting is off and endpoints are explicit;
-SIGINT/SIGTERM become a flag so the main loop leaves through ``finally`` and closes its session
-(a callback subscriber otherwise hangs interpreter exit); child processes exit when the launcher
+Pitfalls handled here: multicast scouting is off and endpoints are explicit; a client comes
+back to a returning router within a second (Zenoh's default retry backs off to 4 s); SIGINT and
+SIGTERM become a flag so the main loop leaves through ``finally`` and closes its session (a
+callback subscriber otherwise hangs interpreter exit); child processes exit when the launcher
 that started them is gone, so no process is left behind.
+
+Credentials (dgvf.runtime.security): with ``credentials``, a client presents its identity's
+certificate over mutual TLS (endpoints ``tls/HOST:PORT``). Any other Zenoh setting comes from a
+configuration file (``config_file``, or the ``ZENOH_CONFIG`` environment variable), on top of
+which the endpoints and mode given here are set.
 """
 
 from __future__ import annotations
@@ -15,38 +21,64 @@ import threading
 import time
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+# Reconnect quickly: every period the router is away, the fleet is blind.
+RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
+EPOCH_HORIZON = 120.0         # s: a start signal further ahead than this is not believed
+EPOCH_MAX_AGE = 7 * 86400.0   # s: a restart a week into a run still gets its epoch
 
 
-def config(mode: str, connect: list[str] = (), listen: list[str] = (), config_file: str | None = None):
+def config(mode: str, connect: list[str] = (), listen: list[str] = (), config_file: str | None = None,
+           credentials=None):
     import zenoh
 
-    c = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    if config_file:
+        c = zenoh.Config.from_file(config_file)
+    elif os.environ.get("ZENOH_CONFIG"):
+        c = zenoh.Config.from_env()
+    else:
+        c = zenoh.Config()
     c.insert_json5("mode", json.dumps(mode))
     c.insert_json5("scouting/multicast/enabled", "false")
     if connect:
         c.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        c.insert_json5("connect/retry", json.dumps(RETRY))
     if listen:
         c.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if credentials is not None:
+        bad = [e for e in (*connect, *listen) if not e.startswith("tls/")]
+        if bad:
+            raise SystemExit(f"error: with credentials every endpoint is tls/HOST:PORT, not {', '.join(bad)}")
+        credentials.check()
+        tls = credentials.router_tls() if mode == "router" else credentials.client_tls()
+        c.insert_json5("transport/link/tls", json.dumps(tls))
     return c
 
 
 def open_session(mode: str, connect: list[str] = (), listen: list[str] = (), config_file: str | None = None,
-                 stop: Stop | None = None):
-    """A Zenoh session. A client retries until its router answers, then gives up with a clear error."""
+                 stop: Stop | None = None, credentials=None, announce=None):
+    """A Zenoh session. A client retries until its router answers (telling so after a second),
+    then gives up with an error that names the router."""
     import zenoh
 
     zenoh.init_log_from_env_or("error")
     # a client waits for its router: containers and processes start in any order
     timeout = float(os.environ.get("DGVF_CONNECT_TIMEOUT", "20"))
-    deadline = time.monotonic() + timeout
+    start = time.monotonic()
+    told = False
+    where = ", ".join(connect or listen) or "the configured endpoints"
     while True:
         try:
-            return zenoh.open(config(mode, connect, listen, config_file))
+            return zenoh.open(config(mode, connect, listen, config_file, credentials))
         except zenoh.ZError as e:
-            if mode != "client" or time.monotonic() > deadline or (stop is not None and stop.stopped):
-                where = ", ".join(connect or listen) or "the configured endpoints"
+            waited = time.monotonic() - start
+            if mode != "client" or waited > timeout or (stop is not None and stop.stopped):
+                reason = str(e).split(" at /")[0]
+                hint = " (is the router started with these credentials?)" if credentials is not None else ""
                 raise SystemExit(f"error: no Zenoh {'router' if mode == 'client' else 'session'} at {where} "
-                                 f"(tried for {timeout:g} s, DGVF_CONNECT_TIMEOUT): {str(e).split(' at /')[0]}") from None
+                                 f"(tried for {timeout:g} s, DGVF_CONNECT_TIMEOUT): {reason}{hint}") from None
+            if not told and waited > 1.0 and announce is not None:
+                announce(f"waiting for the router at {where} (up to {timeout:g} s, DGVF_CONNECT_TIMEOUT)")
+                told = True
             time.sleep(0.25)
 
 
@@ -92,22 +124,36 @@ class Stop:
             time.sleep(min(remaining, 0.2))
 
 
+def believable_epoch(value: float | None, now: float) -> bool:
+    return value is not None and now - EPOCH_MAX_AGE <= value <= now + EPOCH_HORIZON
+
+
 def fetch_epoch(session, key: str, stop: Stop, announce=None) -> float | None:
     """Ask ``key`` (the launcher's queryable) for the shared epoch until it answers or we stop.
 
     The launcher answers once every agent is up, which is the start barrier; an agent that
-    starts later (a restart) gets the same epoch at once.
+    starts later (a restart) gets the same epoch at once. A reply that is not a finite time
+    between a week ago and two minutes ahead is not believed (and told once).
     """
-    told = False
+    from dgvf.runtime.protocol import Validator
+
+    validator = Validator()
+    told_wait = told_bad = False
+    started = time.monotonic()
     while not stop.stopped:
         for reply in session.get(key, timeout=0.5):
-            if reply.ok is not None:
-                try:
-                    return float(reply.ok.payload.to_bytes().decode())
-                except ValueError:
-                    continue
-        if not told and announce is not None:
-            announce(f"waiting for the start signal on {key}")
-            told = True
+            if reply.ok is None:
+                continue
+            value = validator.epoch(reply.ok.payload.to_bytes())
+            if believable_epoch(value, time.time()):
+                return value
+            if not told_bad and announce is not None:
+                announce(f"ignored a start signal on {key}: "
+                         f"{validator.last if value is None else f'epoch {value!r} is not believable'}")
+                told_bad = True
+        if not told_wait and announce is not None and time.monotonic() - started > 1.0:
+            announce(f"waiting for the start signal on {key}: `dgvf run` gives it once every agent "
+                     "is up; without a launcher, give every process the same --epoch UNIX_TIME")
+            told_wait = True
         stop.wait_until(time.time() + 0.2)
     return None

@@ -1,26 +1,41 @@
-"""What crosses the network: Zenoh keys, msgpack messages, and their validation.
+"""What crosses the network: Zenoh keys, msgpack messages, and their structural validation.
 
-Between agents only ``Coord`` travels: (w1, w2), the sender's id, a sequence number and two
-times (about 40 bytes). Everything else (``State``, ``Stats``) is telemetry for the monitor and
-never feeds back into control; ``Pose`` is the target's position.
+Between agents only ``Coord`` travels: the sender's virtual coordinates w = (w1, ..., w_m), its
+id, its incarnation and sequence number, and two times (about 50 bytes). Everything else
+(``State``, ``Stats``) is telemetry for the monitor and never feeds back into control; ``Pose``
+is the target's position, ``Event`` the launcher's record of an injected fault.
 
 Messages are msgpack arrays (msgspec structs with ``array_like``), versioned by their first
-element. The decoders check size, version, types, finiteness, ranges and that the sender matches
-its key; they return None for a bad message and count why, and never raise into a control loop.
+element. ``Validator`` checks what a message is: size, version, types, finiteness, lengths and
+that the sender matches its key. Whether its values are believable (times, ranges, what the
+sender could have reached) is dgvf.runtime.admission's job. Both return None for a bad message
+and count why; neither raises into a control loop.
+
+Incarnation: a random 32-bit number a process draws when it starts. Sequence numbers count the
+messages of one incarnation from 0, so a restarted sender is told apart from a replay of its
+old messages, and gaps are losses.
 """
 
 from __future__ import annotations
 
 import math
+import secrets
 from collections import Counter
 from dataclasses import dataclass
 
 import msgspec
 
-VERSION = 1
-MAX_COORD_BYTES = 64
+VERSION = 2
+MAX_COORD_BYTES = 96
 MAX_POSE_BYTES = 96
+MAX_EVENT_BYTES = 1024
 MAX_TELEMETRY_BYTES = 65536
+MAX_EPOCH_BYTES = 64
+MAX_COORDINATES = 8       # virtual coordinates per robot a receiver decodes at most
+
+
+def new_incarnation() -> int:
+    return secrets.randbits(32)
 
 
 @dataclass(frozen=True)
@@ -52,6 +67,26 @@ class Keys:
     def epoch(self) -> str:
         return f"dgvf/{self.swarm}/epoch"
 
+    @property
+    def events(self) -> str:
+        return f"dgvf/{self.swarm}/events"
+
+    @property
+    def command(self) -> str:
+        return f"dgvf/{self.swarm}/command"
+
+    def leader(self, name: str) -> str:
+        return f"dgvf/{self.swarm}/target/{name}/leader"
+
+    def robot_pose(self, i: int | str) -> str:
+        return f"dgvf/{self.swarm}/robot/{i}/pose"
+
+    def robot_cmd(self, i: int | str) -> str:
+        return f"dgvf/{self.swarm}/robot/{i}/cmd"
+
+    def robot_sensed(self, i: int | str) -> str:
+        return f"dgvf/{self.swarm}/robot/{i}/sensed"
+
     @staticmethod
     def agent_id(key: str) -> int | None:
         """The id in ``dgvf/<swarm>/agent/<id>/...`` or ``.../alive/agent/<id>``, else None."""
@@ -67,15 +102,18 @@ class Coord(msgspec.Struct, array_like=True, frozen=True):
 
     v: int
     id: int
-    seq: int          # the sender's tick index (monotonic across restarts: ticks count from the epoch)
-    t_sim: float      # s, simulated time of (w1, w2)
+    inc: int          # the sender's incarnation
+    seq: int          # messages sent by this incarnation, from 0
+    t_sim: float      # s, simulated time of w
     t_wall: float     # s, UNIX time when sent
-    w1: float
-    w2: float
+    w: list[float]    # (w1, ..., w_m)
 
 
 class Pose(msgspec.Struct, array_like=True, frozen=True):
+    """The target's measured position."""
+
     v: int
+    inc: int
     seq: int
     t_sim: float
     t_wall: float
@@ -87,17 +125,17 @@ class State(msgspec.Struct, array_like=True, frozen=True):
 
     v: int
     id: int
+    inc: int
     tick: int
     t_sim: float
     t_wall: float
     x: list[float]
     theta: float
-    w1: float
-    w2: float
-    dw1: float        # w1' (for the speed error)
-    dw2: float
+    w: list[float]
+    dw: list[float]   # w' (for the speed error)
     neighbours: int   # neighbours in the consensus sum now
     substeps: int     # integrator steps in the last tick
+    holding: bool     # the loop guard holds the last good state (a failed or out-of-bounds step)
 
 
 class LinkStats(msgspec.Struct, array_like=True, frozen=True):
@@ -106,8 +144,8 @@ class LinkStats(msgspec.Struct, array_like=True, frozen=True):
     sender: int
     received: int             # arrived from the network and decoded
     lost: int                 # missing sequence numbers among arrivals
-    rejected: int             # malformed, wrong version, wrong sender, not finite, too large
-    dropped_by_faults: int    # discarded by the injected loss model
+    rejected: int             # malformed or not believable (counted by reason in Stats)
+    dropped_by_faults: int    # discarded by the injected loss model or a scheduled cut
     duplicated: int           # extra copies injected
     stale: int                # arrived older than the value already held (reordering)
     latency: list[int]        # histogram (LATENCY_EDGES_MS) of arrival-at-use minus send time
@@ -117,14 +155,29 @@ class LinkStats(msgspec.Struct, array_like=True, frozen=True):
 class Stats(msgspec.Struct, array_like=True, frozen=True):
     v: int
     id: int
+    inc: int
     t_sim: float
     t_wall: float
     ticks: int
     late_ticks: int           # ticks that started more than half a period after their deadline
     skipped_ticks: int        # deadlines missed entirely
     sent: int
-    rejected_other: int       # bad messages on keys other than neighbours' (e.g. the target)
+    guard_events: int         # steps the loop guard refused (state held)
+    rejected: dict[str, int]  # every input this agent dropped, by reason
     links: list[LinkStats]
+
+
+class Event(msgspec.Struct, array_like=True, frozen=True):
+    """A fault the launcher injected, or healed (the monitor records it)."""
+
+    v: int
+    t_sim: float
+    t_wall: float
+    index: int                # the entry of faults.schedule (-1: not scheduled, e.g. a restart)
+    kind: str                 # partition, kill, ..., or "restart"
+    phase: str                # "start" or "heal"
+    robots: list[int]
+    text: str
 
 
 # Log-spaced histogram bins for latencies: 0.01 ms to 10 s, 10 bins per decade.
@@ -132,8 +185,10 @@ LATENCY_EDGES_MS = tuple(0.01 * 10 ** (k / 10) for k in range(61))
 
 
 def latency_bin(ms: float) -> int:
-    if ms <= LATENCY_EDGES_MS[0]:
+    if not ms > LATENCY_EDGES_MS[0]:   # also nan
         return 0
+    if ms >= LATENCY_EDGES_MS[-1]:
+        return len(LATENCY_EDGES_MS) - 2
     k = int(10 * math.log10(ms / 0.01))
     return min(k, len(LATENCY_EDGES_MS) - 2)
 
@@ -184,69 +239,87 @@ def age_quantile(counts: list[int], q: float, period_ms: float) -> float | None:
     return (AGE_BINS - 1) * period_ms
 
 
-_coord_encoder = msgspec.msgpack.Encoder()
+_encoder = msgspec.msgpack.Encoder()
 _coord_decoder = msgspec.msgpack.Decoder(Coord)
 _pose_decoder = msgspec.msgpack.Decoder(Pose)
 _state_decoder = msgspec.msgpack.Decoder(State)
 _stats_decoder = msgspec.msgpack.Decoder(Stats)
+_event_decoder = msgspec.msgpack.Decoder(Event)
 
 
 def encode(msg) -> bytes:
-    return _coord_encoder.encode(msg)
+    return _encoder.encode(msg)
 
 
 def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+_U32 = 1 << 32
+
+
 class Validator:
-    """Decodes and checks messages; counts every rejection by reason (``rejected``)."""
+    """Decodes and checks the form of messages; counts every rejection by reason (``rejected``)."""
 
     def __init__(self):
         self.rejected: Counter[str] = Counter()
+        self.last = ""  # the reason of the last rejection
 
-    def _reject(self, reason: str):
+    def reject(self, reason: str):
         self.rejected[reason] += 1
+        self.last = reason
         return None
 
     def _decode(self, decoder, payload: bytes, limit: int):
         if len(payload) > limit:
-            return self._reject("too large")
+            return self.reject("too large")
         try:
             msg = decoder.decode(payload)
         except (msgspec.DecodeError, msgspec.ValidationError):
-            return self._reject("malformed")
+            return self.reject("malformed")
         if msg.v != VERSION:
-            return self._reject("version")
+            return self.reject("version")
         return msg
 
-    def coord(self, payload: bytes, sender: int) -> Coord | None:
+    def coord(self, payload: bytes, sender: int, m: int) -> Coord | None:
         """A coordination message from the agent whose key carried ``sender``, or None."""
         msg = self._decode(_coord_decoder, payload, MAX_COORD_BYTES)
         if msg is None:
             return None
         if msg.id != sender:
-            return self._reject("sender does not match key")
-        if msg.seq < 0 or not _finite(msg.t_sim, msg.t_wall, msg.w1, msg.w2):
-            return self._reject("out of range")
+            return self.reject("sender does not match key")
+        if len(msg.w) != m:
+            return self.reject("wrong length")
+        if not (0 <= msg.inc < _U32 and msg.seq >= 0):
+            return self.reject("bad counter")
+        if not _finite(msg.t_sim, msg.t_wall, *msg.w):
+            return self.reject("not finite")
         return msg
 
     def pose(self, payload: bytes, n: int) -> Pose | None:
         msg = self._decode(_pose_decoder, payload, MAX_POSE_BYTES)
         if msg is None:
             return None
-        if len(msg.p) != n or msg.seq < 0 or not _finite(msg.t_sim, msg.t_wall, *msg.p):
-            return self._reject("out of range")
+        if len(msg.p) != n:
+            return self.reject("wrong length")
+        if not (0 <= msg.inc < _U32 and msg.seq >= 0):
+            return self.reject("bad counter")
+        if not _finite(msg.t_sim, msg.t_wall, *msg.p):
+            return self.reject("not finite")
         return msg
 
-    def state(self, payload: bytes, sender: int | None, n: int) -> State | None:
+    def state(self, payload: bytes, sender: int | None, n: int, m: int) -> State | None:
         msg = self._decode(_state_decoder, payload, MAX_TELEMETRY_BYTES)
         if msg is None:
             return None
         if sender is None or msg.id != sender:
-            return self._reject("sender does not match key")
-        if len(msg.x) != n or not _finite(msg.t_sim, msg.theta, msg.w1, msg.w2, msg.dw1, msg.dw2, *msg.x):
-            return self._reject("out of range")
+            return self.reject("sender does not match key")
+        if len(msg.x) != n or len(msg.w) != m or len(msg.dw) != m:
+            return self.reject("wrong length")
+        if not (0 <= msg.inc < _U32 and msg.tick >= 0):
+            return self.reject("bad counter")
+        if not _finite(msg.t_sim, msg.t_wall, msg.theta, *msg.w, *msg.dw, *msg.x):
+            return self.reject("not finite")
         return msg
 
     def stats(self, payload: bytes, sender: int | None) -> Stats | None:
@@ -254,11 +327,39 @@ class Validator:
         if msg is None:
             return None
         if sender is None or msg.id != sender:
-            return self._reject("sender does not match key")
+            return self.reject("sender does not match key")
+        if not _finite(msg.t_sim, msg.t_wall):
+            return self.reject("not finite")
+        counters = [msg.ticks, msg.late_ticks, msg.skipped_ticks, msg.sent, msg.guard_events,
+                    *msg.rejected.values()]
+        if len(msg.rejected) > 32 or any(len(r) > 40 for r in msg.rejected):
+            return self.reject("malformed")
         lat_bins = len(LATENCY_EDGES_MS) - 1
         for link in msg.links:
-            if len(link.latency) != lat_bins or len(link.age) != AGE_BINS or min(
-                    link.received, link.lost, link.rejected, link.dropped_by_faults, link.duplicated,
-                    link.stale, *link.latency, *link.age) < 0:
-                return self._reject("out of range")
+            if len(link.latency) != lat_bins or len(link.age) != AGE_BINS:
+                return self.reject("wrong length")
+            counters += [link.received, link.lost, link.rejected, link.dropped_by_faults, link.duplicated,
+                         link.stale, *link.latency, *link.age]
+        if min(counters, default=0) < 0 or not 0 <= msg.inc < _U32:
+            return self.reject("bad counter")
         return msg
+
+    def event(self, payload: bytes) -> Event | None:
+        msg = self._decode(_event_decoder, payload, MAX_EVENT_BYTES)
+        if msg is None:
+            return None
+        if not _finite(msg.t_sim, msg.t_wall):
+            return self.reject("not finite")
+        return msg
+
+    def epoch(self, payload: bytes) -> float | None:
+        """The launcher's start signal: the epoch as text (UNIX seconds)."""
+        if len(payload) > MAX_EPOCH_BYTES:
+            return self.reject("too large")
+        try:
+            value = float(payload.decode("ascii"))
+        except (UnicodeDecodeError, ValueError):
+            return self.reject("malformed")
+        if not math.isfinite(value):
+            return self.reject("not finite")
+        return value

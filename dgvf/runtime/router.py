@@ -17,7 +17,8 @@ def run(listen: list[str], config_file: str | None = None, parent_pid: int | Non
     stop = Stop(parent_pid)
     session = open_session("router", listen=listen, config_file=config_file)
     try:
-        print(f"router: listening on {', '.join(listen)}", file=sys.stderr, flush=True)
+        print(f"router: listening on {', '.join(listen) or 'the endpoints of ' + str(config_file)}",
+              file=sys.stderr, flush=True)
         while stop.wait_until(time.time() + 1.0):
             pass
         return 0

@@ -107,11 +107,39 @@ def parse(text: str, source: str = "<string>", base_dir: Path | None = None,
         raise ScenarioError(source, "", f"not valid TOML: {e}") from None
     for item in overrides:
         _apply_override(raw, item, source)
+    _check_finite(raw, source)
     try:
         spec = msgspec.convert(raw, sc.ScenarioSpec)
     except msgspec.ValidationError as e:
         raise _explain(source, str(e)) from None
     return Scenario.build(spec, source, base_dir)
+
+
+def _check_finite(node, source: str, key: str = "") -> None:
+    """TOML has nan and inf; no key of a scenario means anything by them (omit a limit instead)."""
+    if isinstance(node, float) and not math.isfinite(node):
+        raise ScenarioError(source, key or "(top level)", f"must be a finite number, not {node}")
+    if isinstance(node, dict):
+        for k, v in node.items():
+            _check_finite(v, source, f"{key}.{k}" if key else str(k))
+    elif isinstance(node, list):
+        for j, v in enumerate(node):
+            _check_finite(v, source, f"{key}[{j}]")
+
+
+def _choices_at(key: str) -> tuple[str, ...] | None:
+    """The allowed values of the Literal field at a key path of the schema, if it is one."""
+    info = msgspec.inspect.type_info(sc.ScenarioSpec)
+    for part in re.sub(r"\[\d+\]", "", key).split("."):
+        while isinstance(info, msgspec.inspect.UnionType | msgspec.inspect.ListType):
+            info = next((t for t in info.types if isinstance(t, msgspec.inspect.StructType)), None) \
+                if isinstance(info, msgspec.inspect.UnionType) else info.item_type
+        if not isinstance(info, msgspec.inspect.StructType):
+            return None
+        info = next((f.type for f in info.fields if f.encode_name == part), None)
+    while isinstance(info, msgspec.inspect.UnionType):  # an optional Literal
+        info = next((t for t in info.types if isinstance(t, msgspec.inspect.LiteralType)), None)
+    return tuple(map(str, info.values)) if isinstance(info, msgspec.inspect.LiteralType) else None
 
 
 def _explain(source: str, msg: str) -> ScenarioError:
@@ -124,6 +152,10 @@ def _explain(source: str, msg: str) -> ScenarioError:
         choices = _TAG_CHOICES.get(owner) or _TAG_CHOICES.get("curve")
         if text.startswith("Invalid value"):
             text += f"; expected one of: {', '.join(choices)}"
+    elif key.endswith(".kind") and parent.endswith("schedule") and text.startswith("Invalid value"):
+        text += f"; expected one of: {', '.join(sc.SCHEDULE_KINDS)}"
+    elif text.startswith("Invalid enum value") and (choices := _choices_at(key)):
+        text += f"; expected one of: {', '.join(choices)}"
     if text.startswith("Object contains unknown field"):
         text += " (keys are documented in docs/scenarios.md)"
     return ScenarioError(source, key or "(top level)", text)
@@ -260,6 +292,7 @@ class _Builder:
         scenario = Scenario(spec, self.source, self.base_dir, self.n, groups, graph, w1_ref, w2_ref)
         self._check_initial(scenario)
         self._check_faults(total)
+        self._check_limits()
         if spec.target is not None:
             _ = scenario.target_motion  # builds and checks the motion (and reads a replay file)
         return scenario
@@ -430,6 +463,7 @@ class _Builder:
         f = self.spec.faults
         if f is None:
             return
+        self._check_schedule(f, total)
         for j, link in enumerate(f.links):
             for side in ("to", "from_"):
                 ids = getattr(link, side) or []
@@ -444,6 +478,52 @@ class _Builder:
             if link.reorder is not None and link.reorder.percent > 0 and (
                     link.delay is None or link.delay.time_ms == 0) and (f.delay is None or f.delay.time_ms == 0):
                 self.fail(f"{key}.reorder", "reordering needs a delay (as in netem): set delay.time_ms")
+
+
+    def _check_schedule(self, f: sc.Faults, total: int):
+        def ids(values, key):
+            for r in values or []:
+                if r >= total:
+                    self.fail(key, f"robot {r} does not exist (0..{total - 1})")
+
+        for j, e in enumerate(f.schedule):
+            key = f"faults.schedule[{j}]"
+            if e.at >= self.spec.duration:
+                self.fail(f"{key}.at", f"starts at {e.at:g} s, after the end of the run "
+                          f"(duration = {self.spec.duration:g} s)")
+            if isinstance(e, sc.PartitionFault):
+                seen: set[int] = set()
+                for g, group in enumerate(e.groups):
+                    ids(group, f"{key}.groups[{g}]")
+                    if seen & set(group):
+                        self.fail(f"{key}.groups[{g}]", f"robots {sorted(seen & set(group))} are in "
+                                  "two groups; a robot is on one side of a partition")
+                    seen |= set(group)
+            elif isinstance(e, sc.LinkWindow):
+                ids(e.to, f"{key}.to")
+                ids(e.from_, f"{key}.from")
+                if e.loss is not None and e.loss_gemodel is not None:
+                    self.fail(key, "give `loss` or `loss_gemodel`, not both")
+                if e.reorder is not None and e.reorder.percent > 0 and (e.delay is None or e.delay.time_ms == 0):
+                    self.fail(f"{key}.reorder", "reordering needs a delay (as in netem): set delay.time_ms")
+            elif isinstance(e, sc.TargetBlackout):
+                if self.spec.target is None:
+                    self.fail(key, "a target blackout needs a [target]")
+            elif hasattr(e, "robots"):
+                ids(e.robots, f"{key}.robots")
+
+    def _check_limits(self):
+        lim = self.spec.limits
+        for name in ("w_deviation", "w_rate"):
+            v = getattr(lim, name)
+            if isinstance(v, list) and len(v) != 2:
+                self.fail(f"limits.{name}", f"give one value or one per virtual coordinate (2), not {len(v)}")
+        if lim.workspace is not None:
+            lo, hi = lim.workspace
+            if len(lo) != self.n or len(hi) != self.n:
+                self.fail("limits.workspace", f"give two corners of {self.n} coordinates")
+            if any(a >= b for a, b in zip(lo, hi, strict=True)):
+                self.fail("limits.workspace", "each lower corner coordinate must be below the upper one")
 
 
 def per_robot_value(value, key: str, i: int, k: int, n: int, total: int, seed: int,

@@ -20,6 +20,7 @@ import numpy as np
 
 from dgvf.core.backend import array_backend
 from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario.links import dead_links
 
 
 @dataclass
@@ -86,7 +87,54 @@ def analyse(s: Scenario) -> Report:
     if net.neighbour_timeout < 2.5 * T:
         r.warnings.append(f"network.neighbour_timeout = {net.neighbour_timeout:g} s is under 2.5 periods "
                           f"({2.5 * T:.3g} s): one late message drops a neighbour")
+    _faults(s, r)
+    from dgvf.core.limits import derive
+
+    lim = derive(s)
+    lo, hi = lim.workspace
+    r.facts.append(("limits", f"receivers refuse w further than {', '.join(f'{w:.3g}' for w in lim.w_deviation)} "
+                    f"from nominal or moving faster than {', '.join(f'{v:.3g}' for v in lim.w_rate)}/s beyond "
+                    f"w*'; positions outside [{', '.join(f'{c:.3g}' for c in lo)}] .. "
+                    f"[{', '.join(f'{c:.3g}' for c in hi)}] m; a target faster than {lim.target_speed:.3g} m/s; "
+                    f"clocks more than {lim.clock_skew:g} s ahead"))
     if s.tracks_target and spec.target.rate_hz < net.rate_hz:
         r.warnings.append(f"target.rate_hz = {spec.target.rate_hz:g} is below the control rate "
                           f"{net.rate_hz:g} Hz: the robots see the target less often than they act")
     return r
+
+
+def _reached(count: int, links: set[tuple[int, int]]) -> list[int]:
+    """The roots of a directed spanning tree of ``links`` (sender, receiver): the robots from
+    which every other robot can be reached. None: no spanning tree."""
+    out = [[] for _ in range(count)]
+    for a, b in links:
+        out[a].append(b)
+    roots = []
+    for root in range(count):
+        seen, stack = {root}, [root]
+        while stack:
+            for j in out[stack.pop()]:
+                if j not in seen:
+                    seen.add(j)
+                    stack.append(j)
+        if len(seen) == count:
+            roots.append(root)
+    return roots
+
+
+def _faults(s: Scenario, r: Report) -> None:
+    """Links that carry nothing: consensus needs a spanning tree of the links that work."""
+    links = {(j, i) for i in range(s.count) for j in s.graph.neighbours[i]}
+    dead = set(dead_links(s))
+    if dead and not _reached(s.count, links - dead):
+        shown = ", ".join(f"{a}->{b}" for a, b in sorted(dead)[:8]) + (" ..." if len(dead) > 8 else "")
+        r.warnings.append(f"static faults lose every message on {len(dead)} links ({shown}): what is left has "
+                          "no spanning tree, so the fleet cannot reach consensus")
+    faults = s.spec.faults
+    for j, e in enumerate(faults.schedule if faults is not None else []):
+        cut = set(dead_links(s, e.at)) - dead
+        if cut:
+            split = not _reached(s.count, links - dead - cut)
+            until = "the end" if e.duration is None else f"t = {e.at + e.duration:g} s"
+            r.facts.append((f"faults.schedule[{j}]", f"cuts {len(cut)} links from t = {e.at:g} s to {until}"
+                            + ("; the graph is split meanwhile (each part agrees within itself)" if split else "")))

@@ -338,9 +338,81 @@ class LinkOverride(LinkFaults, kw_only=True):
     from_: list[Annotated[int, Meta(ge=0)]] | None = msgspec.field(default=None, name="from")
 
 
+RobotIds = list[Annotated[int, Meta(ge=0)]]
+
+
+class _Scheduled(_Strict, tag_field="kind", kw_only=True):
+    """A fault with a start and, optionally, a heal: [at, at + duration) in simulated seconds."""
+
+    at: NonNegative                      # s, simulated time of the start
+    duration: Positive | None = None     # s; then it heals; omitted: until the end of the run
+
+
+class PartitionFault(_Scheduled, tag="partition", kw_only=True):
+    """Robots in different groups cannot hear each other (robots in no group hear everyone)."""
+
+    groups: Annotated[list[Annotated[RobotIds, Meta(min_length=1)]], Meta(min_length=2)]
+
+
+class IsolateFault(_Scheduled, tag="isolate", kw_only=True):
+    """The robots hear nobody (neither robots nor the target), and nobody hears them."""
+
+    robots: Annotated[RobotIds, Meta(min_length=1)]
+
+
+class LinkWindow(_Scheduled, tag="link", kw_only=True):
+    """Link faults (as in [faults]) on the links into ``to`` from ``from`` during the window."""
+
+    delay: Delay | None = None
+    loss: Loss | None = None
+    loss_gemodel: LossGemodel | None = None
+    duplicate: Duplicate | None = None
+    reorder: Reorder | None = None
+    to: RobotIds | None = None
+    from_: RobotIds | None = msgspec.field(default=None, name="from")
+
+
+class KillFault(_Scheduled, tag="kill", kw_only=True):
+    """kill -9 of the robots' processes; restarted after ``duration`` (omitted: not restarted)."""
+
+    robots: Annotated[RobotIds, Meta(min_length=1)]
+
+
+class PauseFault(_Scheduled, tag="pause", kw_only=True):
+    """SIGSTOP of the robots' processes, SIGCONT after ``duration``."""
+
+    robots: Annotated[RobotIds, Meta(min_length=1)]
+
+
+class RouterRestart(_Scheduled, tag="router_restart", kw_only=True):
+    """kill -9 of the router, started again after ``duration``."""
+
+    site: Name | None = None   # in a run over several sites: whose router
+
+
+class TargetBlackout(_Scheduled, tag="target_blackout", kw_only=True):
+    """The target publishes nothing during the window (its process is stopped)."""
+
+
+ScheduledFault = (PartitionFault | IsolateFault | LinkWindow | KillFault | PauseFault | RouterRestart
+                  | TargetBlackout)
+SCHEDULE_KINDS = ("partition", "isolate", "link", "kill", "pause", "router_restart", "target_blackout")
+
+
 class Faults(LinkFaults, kw_only=True):
     seed: int = 0
     links: list[LinkOverride] = msgspec.field(default_factory=list)
+    schedule: list[ScheduledFault] = msgspec.field(default_factory=list)
+
+
+class Limits(_Strict, kw_only=True):
+    """What a receiver accepts (dgvf.core.limits derives what is omitted; `dgvf check` prints it)."""
+
+    clock_skew: NonNegative = 0.25                          # s, how far a sender's clock may lead
+    w_deviation: Positive | list[Positive] | None = None    # max |w_k - w_k*' t - w*_k,i|
+    w_rate: Positive | list[Positive] | None = None         # max |w_k' - w_k*'| (1/s)
+    workspace: Annotated[list[Vector], Meta(min_length=2, max_length=2)] | None = None  # box (m)
+    target_speed: Positive | None = None                    # m/s
 
 
 class Tolerances(_Strict, kw_only=True):
@@ -372,5 +444,6 @@ class ScenarioSpec(_Strict, kw_only=True):
     target: Target | None = None
     network: Network = msgspec.field(default_factory=Network)
     faults: Faults | None = None
+    limits: Limits = msgspec.field(default_factory=Limits)
     tolerances: Tolerances = msgspec.field(default_factory=Tolerances)
     integration: Integration = msgspec.field(default_factory=Integration)

@@ -1,0 +1,162 @@
+"""What a robot may expect of its inputs: bounds derived from the scenario (`[limits]` overrides).
+
+A receiver checks every value it is sent against what the sender could physically have reached
+(dgvf.runtime.admission), and the agent keeps its own state inside the same bounds. The bounds
+are generous, so that they never bind in a run the scenario describes, and finite, so that no
+message can drive a robot anywhere:
+
+- clock_skew: how far (wall seconds) a sender's clock may lead the receiver's;
+- w_deviation[k]: |w_k - w_k*' t - w*_k,i| <= W_k, how far a robot's coordinate can be from its
+  nominal value. Consensus keeps w_k - w*_k near the fleet's common value, which starts within
+  the initial spread and moves only while robots are off their paths (by about the distance to
+  the path over |f_k'|). Default: 10 x (the larger of 2 pi, the initial spread of w - w*, and
+  the largest |w*|) plus the workspace diagonal over the smallest nonzero |f_k'|;
+- w_rate[k]: |w_k' - w_k*'| <= R_k, from the field: |sum_j k_j phi_j f_k,j'| <= k_max Phi |f_k'|_max
+  with Phi = twice the largest initial path error (at least 1 m), plus the consensus term
+  kc_k d_max E_k, E_k = twice the largest initial coordination error plus 4 pi;
+- workspace: a box that holds the target and every robot: the initial positions, the paths and
+  orbits over the nominal w range of the run, and the target's motion, inflated by half its size
+  (at least 1 m) on every side;
+- target_speed: twice the target's largest speed over the run plus 0.05 m/s (5 x the typical
+  speed of a random walk).
+
+Everything here is plain Python on the scalar backend: robot processes compute it at start.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from dgvf.core.backend import SCALAR
+from dgvf.core.scenario.build import Scenario
+
+SAMPLES = 240
+
+
+@dataclass(frozen=True)
+class Limits:
+    clock_skew: float                       # s
+    w_deviation: tuple[float, ...]          # per virtual coordinate
+    w_rate: tuple[float, ...]               # 1/s, per virtual coordinate
+    workspace: tuple[tuple[float, ...], tuple[float, ...]]   # (lo, hi) corners, m
+    target_speed: float                     # m/s
+    orbit_reach: float                      # m, largest |g|: how far a robot may be from f
+
+    def inside(self, p, margin: float = 0.0) -> bool:
+        lo, hi = self.workspace
+        return all(a - margin <= c <= b + margin for c, a, b in zip(p, lo, hi, strict=True))
+
+    @property
+    def diagonal(self) -> float:
+        lo, hi = self.workspace
+        return math.dist(lo, hi)
+
+
+def _grid(a: float, b: float, count: int = SAMPLES) -> list[float]:
+    return [a + (b - a) * j / (count - 1) for j in range(count)]
+
+
+def _per_coordinate(value, derived: tuple[float, ...]) -> tuple[float, ...]:
+    if value is None:
+        return derived
+    if isinstance(value, list):
+        return tuple(float(v) for v in value)
+    return (float(value),) * len(derived)
+
+
+def derive(s: Scenario) -> Limits:
+    spec, n = s.spec, s.n
+    T = spec.duration
+    speeds = (spec.speeds.w1, spec.speeds.w2)
+    refs = (s.w1_ref, s.w2_ref)
+    kcs = (spec.gains.kc1, spec.gains.kc2)
+    init = [s.initial_state(i) for i in range(s.count)]
+    w0 = [[y[n + 1 + k] for y in init] for k in range(2)]
+
+    points = [y[:n] for y in init]
+    df_max, df_min_nonzero, reach = [0.0, 0.0], [math.inf, math.inf], 0.0
+    sampled: dict = {}  # curve -> jets, so a curve shared by a group is sampled once
+
+    def sample(curve, lo: float, hi: float, m: int):
+        key = (curve, lo, hi)
+        if key not in sampled:
+            jets = [curve.jet(w, SCALAR) for w in _grid(lo, hi, 3)]
+            if any(c != 0.0 for _, dp, _ in jets for c in dp):  # a constant needs no more samples
+                jets = [curve.jet(w, SCALAR) for w in _grid(lo, hi)]
+            sampled[key] = jets
+            for _, dp, _ in jets:
+                speed = math.sqrt(sum(c * c for c in dp[:n]))
+                df_max[m] = max(df_max[m], speed)
+                if speed > 1e-9:
+                    df_min_nonzero[m] = min(df_min_nonzero[m], speed)
+        return sampled[key]
+
+    for g in s.groups:
+        ids = range(g.start, g.stop)
+        # the nominal w range of the run, for the group: from the smallest start to the largest end
+        ranges = [(min(min(w0[m][i], refs[m][i]) for i in ids) - 1.0,
+                   max(max(w0[m][i], refs[m][i]) for i in ids) + abs(speeds[m]) * T + 1.0) for m in range(2)]
+        for i in ids:
+            dyn = s.robot_dynamics(i)
+            orbit = sample(dyn.g, 0.0, dyn.g.period, 1) if dyn.g.period else sample(dyn.g, *ranges[1], 1)
+            reach = max(reach, max(math.sqrt(sum(c * c for c in p[:n])) for p, _, _ in orbit))
+            if dyn.f is not None:
+                path = sample(dyn.f, *ranges[0], 0)
+                points.extend(p[:n] for p, _, _ in path[:: max(1, len(path) // 48)])
+                start = path[0][0]
+                points.extend(tuple(a + b for a, b in zip(start[:n], p[:n], strict=True)) for p, _, _ in orbit[::10])
+    motion = s.target_motion
+    target_speed = 0.05
+    if motion is not None:
+        times = _grid(0.0, T, 4 * SAMPLES)
+        track = [motion.position(t) for t in times]
+        points.extend(track)
+        for (t0, p0), (t1, p1) in zip(zip(times, track, strict=True), zip(times[1:], track[1:], strict=True),
+                                      strict=False):
+            target_speed = max(target_speed, math.dist(p0, p1) / (t1 - t0))
+        target_speed = 2.0 * target_speed + 0.05
+        walk = getattr(motion, "turn_time", None)
+        if walk is not None:
+            target_speed = max(target_speed, 5.0 * motion.speed)
+        if s.tracks_target:  # robots circle the target: its track plus the orbits
+            points.extend(tuple(a + sign * reach for a in p) for p in track[::16] for sign in (-1.0, 1.0))
+    lo = [min(p[j] for p in points) for j in range(n)]
+    hi = [max(p[j] for p in points) for j in range(n)]
+    margin = max(1.0, 0.5 * max(b - a for a, b in zip(lo, hi, strict=True)))
+    box = (tuple(a - margin for a in lo), tuple(b + margin for b in hi))
+    lim = spec.limits
+    if lim.workspace is not None:
+        box = (tuple(map(float, lim.workspace[0])), tuple(map(float, lim.workspace[1])))
+    diagonal = math.dist(*box)
+
+    # initial path errors and coordination errors, for the rate bound
+    phi0 = 0.0
+    for i, y in enumerate(init):
+        dyn = s.robot_dynamics(i)
+        if dyn.f is None:
+            centre = motion.position(0.0) if motion is not None else (0.0,) * n
+        else:
+            centre = dyn.f.jet(y[n + 1], SCALAR)[0][:n]
+        orbit = dyn.g.jet(y[n + 2], SCALAR)[0][:n]
+        phi0 = max(phi0, math.dist(y[:n], [c + o for c, o in zip(centre, orbit, strict=True)]))
+    phi_bound = max(1.0, 2.0 * phi0)
+    d_max = max(len(nb) for nb in s.graph.neighbours) if s.count > 1 else 0
+    k_max = max(max(g.dynamics.k) for g in s.groups)
+    deviation, rate = [], []
+    for m in range(2):
+        e = [w0[m][i] - refs[m][i] for i in range(s.count)]
+        spread = max(e) - min(e)
+        e0 = max((abs(e[a] - e[b]) for a, b in s.graph.edges), default=0.0)
+        big_ref = max(abs(r) for r in refs[m])
+        slope = df_min_nonzero[m] if math.isfinite(df_min_nonzero[m]) else 1.0
+        deviation.append(10.0 * max(2 * math.pi, spread, big_ref) + diagonal / max(slope, 0.1))
+        rate.append(k_max * phi_bound * df_max[m] + kcs[m] * d_max * (2.0 * e0 + 4 * math.pi) + 1.0)
+    return Limits(
+        clock_skew=lim.clock_skew,
+        w_deviation=_per_coordinate(lim.w_deviation, tuple(deviation)),
+        w_rate=_per_coordinate(lim.w_rate, tuple(rate)),
+        workspace=box,
+        target_speed=float(lim.target_speed) if lim.target_speed is not None else target_speed,
+        orbit_reach=reach,
+    )

@@ -1,0 +1,99 @@
+"""Driving a whole `dgvf run` from a test or a benchmark: start it in the background, learn its
+router endpoint and epoch while it runs, wait for its exit status and summary, and read the
+errors back from its Rerun recording. Used by tests/test_reliability.py and bench/reliability.py;
+a user's own fault-injection tests can use it the same way.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+DGVF = [sys.executable, "-m", "dgvf.cli"]
+
+
+def wait_until(condition, timeout: float, step: float = 0.1) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(step)
+    return condition()
+
+
+class LiveRun:
+    """`dgvf run` in the background: its router endpoint and epoch while it runs, its exit
+    status and summary at the end. Stopped by its pid (and its children with it) in stop()."""
+
+    def __init__(self, args: list[str], out: Path, env: dict | None = None):
+        self.out = out
+        self.err = out / "launcher.err"
+        out.mkdir(parents=True, exist_ok=True)
+        with open(self.err, "wb") as fh:
+            self.proc = subprocess.Popen([*DGVF, "run", *args, "--out", str(out)], stdout=subprocess.PIPE,
+                                         stderr=fh, env=env if env is not None else dict(os.environ))
+
+    def endpoint(self, timeout: float = 60.0) -> str:
+        def found():
+            text = self.err.read_text() if self.err.exists() else ""
+            return "router at " in text or self.proc.poll() is not None
+        assert wait_until(found, timeout), self.err.read_text()
+        return self.err.read_text().split("router at ")[1].split()[0]
+
+    def wait(self, timeout: float) -> tuple[int, dict, str]:
+        stdout, _ = self.proc.communicate(timeout=timeout)
+        path = self.out / "summary.json"
+        return self.proc.returncode, json.loads(path.read_text()) if path.exists() else {}, stdout.decode()
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def ask_epoch(session, swarm: str, timeout: float = 60.0) -> float:
+    """The launcher's epoch, asked like an agent asks (no signal handlers in the test process)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for reply in session.get(f"dgvf/{swarm}/epoch", timeout=0.5):
+            if reply.ok is not None:
+                return float(reply.ok.payload.to_bytes().decode())
+        time.sleep(0.1)
+    raise AssertionError("no epoch")
+
+
+def wait_sim(epoch: float, t_sim: float, time_scale: float = 1.0) -> None:
+    """Until the swarm's simulated clock reads t_sim (the clock is the condition)."""
+    time.sleep(max(0.0, epoch + t_sim / time_scale - time.time()))
+
+
+def errors_from_recording(path: Path) -> tuple:
+    """(times, path max, coord max) per sample, from the monitor's Rerun recording."""
+    import numpy as np
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    chunks = list(RrdReader(str(path)).stream())
+
+    def series(entity):
+        batches = [c.to_record_batch() for c in chunks if c.entity_path == entity and not c.is_static]
+        tbl = pa.Table.from_batches(batches).sort_by("sim_time")
+        t = np.array([v.total_seconds() for v in tbl.column("sim_time").to_pylist()])
+        return t, np.array(tbl.column("Scalars:scalars").to_pylist(), dtype=float)
+
+    t, path_err = series("/errors/path")
+    _, c1 = series("/errors/coord/w1")
+    _, c2 = series("/errors/coord/w2")
+    with warnings.catch_warnings():  # a sample at which nobody reported is all nan: its max is nan
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return t, np.nanmax(path_err, axis=1), np.nanmax(np.hstack([c1, c2]), axis=1)

@@ -1,0 +1,96 @@
+"""No sequence of input messages, of any content, ends an agent or moves its state out of bounds.
+
+A real `Agent` (its admission, neighbour table, estimator, guarded closed loop) is driven tick by
+tick without a network: hypothesis chooses what arrives between ticks, from random bytes to
+well-formed messages with extreme, plausible or inconsistent values.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import pytest
+from dgvf.agent.main import Agent
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from dgvf.core.scenario.build import load
+from dgvf.runtime import protocol as P
+
+EXAMPLES = int(os.environ.get("DGVF_AGENT_FUZZ_EXAMPLES", "60"))
+WALL0 = 1.7e9
+
+anything = st.floats(allow_nan=True, allow_infinity=True)
+plausible = st.floats(min_value=-50.0, max_value=50.0)
+huge = st.sampled_from([1e308, -1e308, 1e12, -1e6, 5e2, math.nan, math.inf, -math.inf])
+number = st.one_of(anything, plausible, huge)
+counter = st.one_of(st.integers(min_value=0, max_value=2**32 - 1), st.integers(min_value=-5, max_value=2**40))
+
+
+@st.composite
+def coord(draw, sender: int, t: float):
+    return P.encode(P.Coord(P.VERSION, draw(st.sampled_from([sender, sender, sender + 1])), draw(counter),
+                            draw(counter), draw(st.one_of(st.just(t), number, st.just(t + 1e6))),
+                            draw(st.one_of(st.just(WALL0 + t), number)), [draw(number), draw(number)]))
+
+
+@st.composite
+def pose(draw, t: float, n: int):
+    return P.encode(P.Pose(P.VERSION, draw(counter), draw(counter), draw(st.one_of(st.just(t), number)),
+                           draw(st.one_of(st.just(WALL0 + t), number)), [draw(number) for _ in range(n)]))
+
+
+def drive(agent: Agent, draw, ticks: int) -> None:
+    agent.start(WALL0, 0)
+    n = agent.n
+    for k in range(ticks):
+        t = k * agent.period
+        now = WALL0 + t / 1.0
+        for _ in range(draw(st.integers(min_value=0, max_value=4))):
+            kind = draw(st.sampled_from(["coord", "coord", "pose", "bytes"]))
+            if kind == "bytes":
+                agent.accept(agent.links[0], draw(st.binary(max_size=80)), now, t)
+            elif kind == "coord":
+                link = agent.links[draw(st.integers(min_value=0, max_value=len(agent.links) - 1))]
+                agent.accept(link, draw(coord(link.sender, t)), now, t)
+            elif agent.target_admission is not None:
+                agent.accept_pose(draw(pose(t, n)), now, t)
+        agent.tick(k, t, now)
+        y = agent.loop.y
+        assert all(math.isfinite(c) for c in y)
+        assert agent.loop.problem(y, agent.t_state) is None, (y, agent.loop.last_problem)
+
+
+@pytest.mark.parametrize("scenario", ["paper-experiment-circle", "paper-enclosing"])
+def test_no_input_ends_an_agent_or_moves_it_out_of_bounds(scenario):
+    s = load(scenario)
+
+    @settings(max_examples=EXAMPLES, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+    @given(st.data())
+    def run(data):
+        agent = Agent(s, 1, 1.0)
+        if agent.estimator is not None:  # a tracking robot starts once it has a target position
+            agent.estimator.update(0.0, s.target_motion.position(0.0))
+        drive(agent, data.draw, ticks=40)
+
+    run()
+
+
+def test_the_guard_holds_the_last_good_state_when_a_step_fails():
+    """A step that raises (here: a target estimate that is not finite) is refused, counted and
+    reported; the robot holds, and moves again once its inputs are good."""
+    s = load("paper-experiment-circle")
+    agent = Agent(s, 0, 1.0)
+    agent.estimator.update(0.0, s.target_motion.position(0.0))
+    agent.start(WALL0, 0)
+    good = agent.loop.target
+    agent.loop.target = lambda t: ((math.nan, 0.0), (0.0, 0.0))
+    before = agent.loop.y
+    agent.tick(0, 0.0, WALL0)
+    assert agent.loop.holding and agent.loop.y == before and agent.loop.guard_events == 1
+    state = P.Validator().state(agent.state_payload(0, 0.0), 0, 2, 2)
+    assert state.holding
+    agent.loop.target = good
+    agent.tick(1, agent.period, WALL0 + agent.period)
+    assert not agent.loop.holding and agent.loop.y != before

@@ -1,0 +1,267 @@
+"""A fleet that a stranger cannot stop: live attacks, scheduled faults that heal, honest results and a
+closed network, with real processes, a real router and real signals (docs/reliability.md)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from runtime_helpers import (
+    LiveRun,
+    Processes,
+    ask_epoch,
+    errors_from_recording,
+    processes_with,
+    run_env,
+    wait_sim,
+    wait_until,
+)
+
+from dgvf.core.scenario.build import load
+from dgvf.runtime.net import open_session
+from dgvf.runtime.redteam import NOT_A_TIME, Attacker, far_future_epoch
+
+pytestmark = pytest.mark.slow
+CIRCLE = "paper-experiment-circle"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_attacks_on_a_running_fleet_are_counted_and_change_nothing(tmp_path):
+    """Absurd values, times from the future, a mirrored lie and a flood of 1e5 junk messages, on a
+    fleet without credentials: no agent dies, the fleet stays within tolerance throughout."""
+    s = load(CIRCLE)
+    env = run_env()
+    run = LiveRun([CIRCLE, "--duration", "36"], tmp_path, env)
+    try:
+        session = open_session("client", [run.endpoint()])
+        try:
+            epoch = ask_epoch(session, s.name)
+            att = Attacker(session, s.name, epoch)
+            w2 = s.w2_ref[2]
+            wait_sim(epoch, 8.0)
+            att.absurd_coord(2, count=10, value=1e308, gap=0.05)  # one a tick: the rings keep them all
+            att.pose("target", [1e308, 1e308], count=10, gap=0.05)
+            wait_sim(epoch, 11.0)
+            att.future_coord(2, [0.0, w2 + s.spec.speeds.w2 * 1e6], t_sim=1e6)
+            att.pose("target", list(s.target_motion.position(1e6)), t_sim=1e6)
+            wait_sim(epoch, 14.0)
+            att.mirror(2, (0.0, 1.0), duration=5.0)
+            wait_sim(epoch, 22.0)
+            flood_s = att.flood(2, count=100_000)
+            att.close()
+        finally:
+            session.close()
+        code, summary, _ = run.wait(120)
+    finally:
+        run.stop()
+    assert code == 0, (tmp_path / "launcher.err").read_text()
+    assert summary["status"] == "completed" and summary["processes"]["died"] == []
+    m = summary["messages"]
+    reasons = m["rejected_by_reason"]
+    assert reasons.get("out of range", 0) >= 2 * 10 + 5 * 10   # agents 1 and 3; every agent for the target
+    assert reasons.get("from the future", 0) >= 2 + 5
+    assert reasons.get("replayed", 0) >= 100                    # the mirror: same incarnation and numbers
+    assert reasons.get("malformed", 0) >= 1                     # the flood's junk that reached a ring
+    assert m["guard_events"] == 0 and summary["agents"]["restarts"] == 0
+    # the flood's cost stays on its own key: every other link keeps its latency
+    others = {k: v for k, v in m["links"].items() if not k.startswith("2->")}
+    assert max(v["latency_ms"]["p99"] for v in others.values()) < 100.0, others
+    tol = summary["tolerances"]
+    t, path, coord = errors_from_recording(tmp_path / "recording.rrd")
+    after = t >= 7.0  # converged before the first attack, within tolerance to the end
+    assert summary["converged_at"] is not None and summary["converged_at"] < 7.0, summary["converged_at"]
+    assert (path[after] <= tol["path"]).all() and (coord[after] <= tol["coord"]).all()
+    assert flood_s < 60.0
+    assert processes_with(env) == []
+
+
+def test_start_signals_that_are_not_a_time_are_ignored(tmp_path):
+    """A stranger answering the start query with nan, inf or a time 1e6 s ahead: the agent waits
+    for a believable epoch and starts with it."""
+    env = run_env()
+    procs = Processes(env)
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    try:
+        procs.start(["router", "--listen", endpoint], tmp_path / "router.log")
+        assert wait_until(lambda: socket.socket().connect_ex(("127.0.0.1", port)) == 0, 10)
+        session = open_session("client", [endpoint])
+        try:
+            att = Attacker(session, CIRCLE)
+            att.fake_epoch([*NOT_A_TIME, far_future_epoch()])
+            agent = procs.start(["agent", "--scenario", CIRCLE, "--id", "0", "--connect", endpoint],
+                                tmp_path / "agent.log")
+            log = tmp_path / "agent.log"
+            assert wait_until(lambda: "ignored a start signal" in log.read_text(), 30), log.read_text()
+            assert "running as pid" not in log.read_text()
+            epoch = time.time() + 1.0
+            real = session.declare_queryable(f"dgvf/{CIRCLE}/epoch",
+                                             lambda q: q.reply(q.key_expr, repr(epoch).encode()))
+            assert wait_until(lambda: "running as pid" in log.read_text(), 30), log.read_text()
+            assert agent.poll() is None
+            real.undeclare()
+            att.close()
+        finally:
+            session.close()
+    finally:
+        procs.stop()
+    assert processes_with(env) == []
+
+
+SCHEDULE = ("faults.schedule=["
+            "{kind='kill', at=8.0, duration=3.0, robots=[2]},"
+            "{kind='pause', at=20.0, duration=5.0, robots=[4]},"
+            "{kind='router_restart', at=33.0, duration=3.0},"
+            "{kind='target_blackout', at=45.0, duration=5.0}]")
+
+
+def test_scheduled_faults_heal_and_the_fleet_is_back_within_tolerance(tmp_path):
+    env = run_env()
+    run = LiveRun([CIRCLE, "--duration", "60", "--set", SCHEDULE], tmp_path, env)
+    try:
+        code, summary, _ = run.wait(240)
+    finally:
+        run.stop()
+    assert code == 0, (tmp_path / "launcher.err").read_text()
+    assert summary["status"] == "completed" and summary["processes"]["died"] == []
+    faults = {f["kind"]: f for f in summary["faults"]}
+    assert set(faults) == {"kill", "pause", "router_restart", "target_blackout"}
+    for f in faults.values():
+        assert f["times_from_launcher"] and f["healed_at"] is not None, f
+        assert f["recovery_s"] is not None and f["recovery_s"] <= 10.0, f
+    # a router restart is not N agent restarts; the killed robot is the one restart
+    assert summary["agents"]["restarts"] == 1 and summary["agents"]["restarted"] == {"2": 1}
+    log2 = (tmp_path / "logs" / "agent-2.log").read_text()
+    assert log2.count("running as pid") == 2 and "resumed at x = (" in log2  # not from its start pose
+    assert summary["messages"]["guard_events"] == 0
+    # traffic flows again soon after the router's return: the first complete sample
+    t, path, _ = errors_from_recording(tmp_path / "recording.rrd")
+    back = faults["router_restart"]["healed_at"]
+    import numpy as np
+
+    reported = t[(t > back) & np.isfinite(path)]
+    assert reported.size and reported[0] - back <= 1.5, reported[:3]
+    assert processes_with(env) == []
+
+
+def test_a_partition_of_the_enclosing_fleet_heals(tmp_path):
+    """paper-enclosing's complete graph cut into two halves of five robots for 10 s."""
+    env = run_env()
+    cut = "faults.schedule=[{kind='partition', at=24.0, duration=10.0, groups=[[0,1,2,3,4],[5,6,7,8,9]]}]"
+    run = LiveRun(["paper-enclosing", "--duration", "48", "--time-scale", "2", "--set", cut], tmp_path, env)
+    try:
+        code, summary, _ = run.wait(240)
+    finally:
+        run.stop()
+    assert code == 0, (tmp_path / "launcher.err").read_text()
+    (fault,) = summary["faults"]
+    assert fault["kind"] == "partition" and fault["healed_at"] == 34.0
+    assert fault["recovery_s"] is not None and fault["recovery_s"] <= 10.0, fault
+    links = summary["messages"]["links"]
+    crossing = [v for k, v in links.items() if (int(k.split("->")[0]) < 5) != (int(k.split("->")[1]) < 5)]
+    assert len(crossing) == 50
+    assert all(v["dropped_by_faults"] >= 0.9 * 10 * 25 for v in crossing)  # 10 s at 25 Hz cut
+    assert all(v["received"] > v["dropped_by_faults"] for v in crossing)  # and they carry again
+    assert summary["final"]["path_error_max"] <= summary["tolerances"]["path"]
+    assert processes_with(env) == []
+
+
+def test_a_fleet_whose_robots_all_die_fails_and_says_so(tmp_path):
+    env = run_env()
+    kill = "faults.schedule=[{kind='kill', at=8.0, robots=[0,1,2,3,4]}]"
+    run = LiveRun([CIRCLE, "--duration", "14", "--set", kill], tmp_path, env)
+    try:
+        code, summary, stdout = run.wait(120)
+    finally:
+        run.stop()
+    assert code == 1 and summary["status"] == "failed"
+    assert summary["converged_at"] is None  # the fleet converged by 8 s, then nobody reported
+    assert "not running at the end: agent-0, agent-1, agent-2, agent-3, agent-4" in summary["processes"]["died"]
+    assert summary["samples"]["complete"] < summary["samples"]["total"]
+    assert "failed" in stdout
+    assert processes_with(env) == []
+
+
+def test_the_launcher_restarts_a_dead_agent_with_backoff(tmp_path):
+    env = run_env()
+    run = LiveRun([CIRCLE, "--duration", "24", "--restart", "on-failure"], tmp_path, env)
+    try:
+        log = tmp_path / "logs" / "agent-2.log"
+        assert wait_until(lambda: log.exists() and "running as pid" in log.read_text(), 90)
+        pid = int(log.read_text().split("running as pid ")[1].split()[0])
+        time.sleep(3.0)  # let it run a while: the death happens mid-run (nothing to wait on)
+        subprocess.run(["kill", "-9", str(pid)], check=True)
+        code, summary, _ = run.wait(120)
+    finally:
+        run.stop()
+    assert code == 0 and summary["status"] == "completed"
+    history = summary["processes"]["history"]
+    assert [h["event"] for h in history if h["process"] == "agent-2"] == ["died", "restarted"]
+    assert summary["agents"]["restarted"] == {"2": 1} and summary["agents"]["reporting"] == 5
+    assert summary["converged_at"] is not None
+    assert processes_with(env) == []
+
+
+def test_a_closed_network_refuses_strangers_and_forgers_and_the_fleet_converges(tmp_path):
+    """--secure: mutual TLS and access control from the scenario, on a real router."""
+    import zenoh
+
+    from dgvf.runtime import security
+
+    s = load(CIRCLE)
+    env = run_env()
+    run = LiveRun([CIRCLE, "--secure", "--duration", "24"], tmp_path, env)
+    creds = tmp_path / "credentials"
+    try:
+        endpoint = run.endpoint()
+        assert endpoint.startswith("tls/localhost:")
+
+        def client(identity: str | None, directory: Path = creds):
+            c = zenoh.Config()
+            c.insert_json5("mode", '"client"')
+            c.insert_json5("scouting/multicast/enabled", "false")
+            c.insert_json5("connect/endpoints", json.dumps([endpoint]))
+            if identity is not None:
+                c.insert_json5("transport/link/tls",
+                               json.dumps(security.Credentials(directory, identity).client_tls()))
+            return zenoh.open(c)
+
+        with pytest.raises(zenoh.ZError):
+            client(None)  # no certificate
+        foreign = tmp_path / "foreign"
+        security.make(s, foreign, ["localhost"], ["tls/127.0.0.1:1"])
+        with pytest.raises(zenoh.ZError):
+            client("agent-3", foreign)  # a certificate the swarm's CA did not sign
+        epoch = None
+        as3, as_monitor = client("agent-3"), client("monitor")
+        try:
+            epoch = ask_epoch(as3, s.name)
+            wait_sim(epoch, 8.0)
+            a3, am = Attacker(as3, s.name, epoch), Attacker(as_monitor, s.name, epoch)
+            for _ in range(5):
+                a3.absurd_coord(2, count=10)   # agent 3's identity on agent 2's key: the router drops it
+                am.absurd_coord(1, count=10)   # the monitor may not put at all
+                a3.absurd_coord(3, count=2)    # its own key: delivered, and refused by the receivers
+                time.sleep(0.5)
+        finally:
+            as3.close()
+            as_monitor.close()
+        code, summary, _ = run.wait(120)
+    finally:
+        run.stop()
+    assert code == 0 and summary["status"] == "completed", (tmp_path / "launcher.err").read_text()
+    assert summary["converged_at"] is not None
+    links = summary["messages"]["links"]
+    assert links["2->1"]["rejected"] == links["2->3"]["rejected"] == 0   # never reached anyone
+    assert links["1->0"]["rejected"] == links["1->2"]["rejected"] == 0
+    assert links["3->2"]["rejected"] >= 10 and links["3->4"]["rejected"] >= 10
+    assert processes_with(env) == []
