@@ -36,10 +36,11 @@ terminating NUL, the UTF-8 bytes, then the NUL. Offsets below are from the end o
 ``geometry_msgs/msg/TwistStamped``: Header, then from P the Twist above (48 bytes).
 
 Decoders never raise: they return None for anything that is not such a message (wrong type,
-truncated, unknown representation, a length past the end, a string without its NUL or not
-UTF-8, nanosec >= 10**9, more than 3 bytes after the end). Up to 3 trailing bytes are allowed,
-because DDS pads serialized data to a multiple of 4. Non-finite floats decode; the ``finite``
-property of a decoded message says whether all of them are finite, so a caller can reject it.
+truncated, unknown representation, a length past the end, a string not ending in its NUL, with
+a NUL inside or not UTF-8, nanosec >= 10**9, more than 3 bytes after the end). Up to 3
+trailing bytes are allowed, because DDS pads serialized data to a multiple of 4. Non-finite
+floats decode; the ``finite`` property of a decoded message says whether all of them are
+finite, so a caller can reject it.
 Encoders raise ValueError for values they cannot or must not send (NaN or infinite floats,
 out-of-range integers, a NUL in a frame_id).
 
@@ -302,7 +303,7 @@ class _Reader:
         else:
             start = _HEADER_BYTES + 12
             raw = self.data[start:start + length]
-            if raw[-1] != 0:
+            if raw.find(0) != length - 1:     # exactly one NUL, the last byte
                 return None
             try:
                 frame_id = raw[:-1].decode("utf-8")
