@@ -561,3 +561,20 @@ def test_the_module_imports_nothing_heavy():
             "('zenoh', 'numpy', 'msgspec', 'rosbags', 'dataclasses', 'inspect'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_every_key_and_token_is_a_canonical_zenoh_key_expression():
+    import zenoh
+
+    keys = []
+    for fmt in ros2.FORMATS:
+        for namespace in ("", "robot3", "/fleet/robot3"):
+            topics = ros2.Ros2Topics(format=fmt, domain_id=3, namespace=namespace,
+                                     cmd_vel_stamped=namespace == "robot3")
+            keys += [topics.cmd_vel_key, topics.pose_key]
+    keys.append(ros2.rmw_zenoh_node_token(0, "1f2e", 0, "/fleet/robot3", "agent"))
+    keys.append(ros2.rmw_zenoh_endpoint_token(
+        "MP", 0, "1f2e", 0, 1, "/fleet/robot3", "agent", "/fleet/robot3/cmd_vel", ros2.TWIST,
+        ros2.qos_keyexpr()))
+    for key in keys:
+        assert str(zenoh.KeyExpr(key)) == key
