@@ -61,8 +61,9 @@ def same_floats(a, b):
 
 # Frame ids whose string ends at each offset modulo 8, so every amount of padding before the
 # float64s (0 to 7 bytes) is exercised: a NUL-terminated string of n bytes ends at 12 + n + 1.
-FRAME_IDS = ["", "a", "ab", "map", "odom", "robot", "robot3", "base_link", "robot3/base_link",
-             "wörld", "機器人"]
+# UTF-8 beyond ASCII counts in bytes ("wörld" is 6, "機器人" 9).
+FRAME_IDS = ["", "a", "ab", "map", "odom", "robot", "robot3", "laser_0", "base_link",
+             "robot3/base_link", "wörld", "機器人"]
 
 
 # CDR: our encoders, rosbags' decoder, and the bytes themselves -----------------------------
@@ -106,6 +107,10 @@ def test_twist_stamped_bytes_equal_rosbags_and_decode_there(store, frame_id):
     msg = store.deserialize_cdr(raw, "geometry_msgs/msg/TwistStamped")
     assert rb_stamp(msg.header) == stamp and msg.header.frame_id == frame_id
     assert rb_vector(msg.twist.linear) == linear and rb_vector(msg.twist.angular) == angular
+
+
+def test_the_frame_ids_exercise_every_amount_of_padding():
+    assert {-(12 + len(f.encode()) + 1) % 8 for f in FRAME_IDS} == set(range(8))
 
 
 def test_the_pose_starts_at_the_next_multiple_of_eight_after_the_frame_id():
