@@ -290,6 +290,7 @@ def test_what_is_not_bytes_or_too_short_decodes_to_none(payload):
     (lambda b: b[:8] + struct.pack("<I", 10**9) + b[12:], "nanosec >= 10**9"),
     (lambda b: b[:12] + struct.pack("<I", 1000) + b[16:], "string past the end"),
     (lambda b: b[:12] + struct.pack("<I", 4) + b[16:], "a NUL inside the frame_id"),
+    (lambda b: b[:12] + struct.pack("<I", 0) + b[16:], "a string of length 0 (no NUL)"),
     (lambda b: b[:12] + struct.pack("<I", 5) + b[16:], "a longer string leaves no room"),
     (lambda b: b[:16] + b"\xff" + b[17:], "frame_id not UTF-8"),
     (lambda b: b[:18] + b"x" + b[19:], "frame_id without its NUL"),
@@ -563,7 +564,7 @@ def test_the_module_imports_nothing_heavy():
 
     code = ("import sys, dgvf.runtime.ros2\n"
             "print(','.join(sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('zenoh', 'numpy', 'msgspec', 'rosbags', 'dataclasses', 'inspect'))))")
+            "('zenoh', 'numpy', 'msgspec', 'sympy', 'rerun', 'rosbags'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
 

@@ -36,11 +36,11 @@ terminating NUL, the UTF-8 bytes, then the NUL. Offsets below are from the end o
 ``geometry_msgs/msg/TwistStamped``: Header, then from P the Twist above (48 bytes).
 
 Decoders never raise: they return None for anything that is not such a message (wrong type,
-truncated, unknown representation, a length past the end, a string not ending in its NUL, with
-a NUL inside or not UTF-8, nanosec >= 10**9, more than 3 bytes after the end). Up to 3
-trailing bytes are allowed, because DDS pads serialized data to a multiple of 4. Non-finite
-floats decode; the ``finite`` property of a decoded message says whether all of them are
-finite, so a caller can reject it.
+truncated, unknown representation, a length past the end, a string of length 0 or not ending
+in its NUL, with a NUL inside or not UTF-8, nanosec >= 10**9, more than 3 bytes after the
+end). Up to 3 trailing bytes are allowed, because DDS pads serialized data to a multiple of 4.
+Non-finite floats decode; the ``finite`` property of a decoded message says whether all of them
+are finite, so a caller can reject it.
 Encoders raise ValueError for values they cannot or must not send (NaN or infinite floats,
 out-of-range integers, a NUL in a frame_id).
 
@@ -296,19 +296,16 @@ class _Reader:
         if self.size < 12:
             return None
         sec, nanosec, length = struct.unpack_from(f"{self.order}iII", self.data, _HEADER_BYTES)
-        if nanosec >= NANOSECONDS_PER_SECOND or 12 + length > self.size:
+        if nanosec >= NANOSECONDS_PER_SECOND or not 1 <= length <= self.size - 12:
             return None
-        if length == 0:          # no NUL at all: Fast-CDR reads it as an empty string
-            frame_id = ""
-        else:
-            start = _HEADER_BYTES + 12
-            raw = self.data[start:start + length]
-            if raw.find(0) != length - 1:     # exactly one NUL, the last byte
-                return None
-            try:
-                frame_id = raw[:-1].decode("utf-8")
-            except UnicodeDecodeError:
-                return None
+        start = _HEADER_BYTES + 12
+        raw = self.data[start:start + length]
+        if raw.find(0) != length - 1:     # exactly one NUL, the last byte
+            return None
+        try:
+            frame_id = raw[:-1].decode("utf-8")
+        except UnicodeDecodeError:
+            return None
         end = 12 + length
         return Time(sec, nanosec), frame_id, end + (-end % 8)
 
@@ -366,7 +363,7 @@ def decode_pose_stamped(payload) -> PoseStamped | None:
 # ---------------------------------------------------------------------------------------------
 # The rmw_zenoh attachment
 
-GID_BYTES = 16                # RMW_GID_STORAGE_SIZE since Iron
+GID_BYTES = 16                # RMW_GID_STORAGE_SIZE (rmw_zenoh design.md: "currently always 16")
 ATTACHMENT_BYTES = 8 + 8 + 1 + GID_BYTES
 _ATTACHMENT = struct.Struct("<qqB16s")
 
