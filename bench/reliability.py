@@ -138,8 +138,7 @@ def case(name: str, spec: dict, duration: float, out: Path) -> dict:
             "path": summary["final"]["path_error_max"], "coord": max(c for c in summary["final"]["coord_error_max"]
                                                                      if c is not None),
             "rejected": summary["messages"]["rejected_by_reason"], "died": died,
-            "converged_at": summary["converged_at"], "restarts": summary["agents"]["restarts"],
-            "within_tolerance_before": bool(ok[(t > healed - 12.0) & (t < healed - 10.5)].all()) if healed else None}
+            "converged_at": summary["converged_at"], "restarts": summary["agents"]["restarts"]}
 
 
 def cell(v, fmt="{:.1f}"):

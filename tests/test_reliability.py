@@ -265,3 +265,27 @@ def test_a_closed_network_refuses_strangers_and_forgers_and_the_fleet_converges(
     assert links["1->0"]["rejected"] == links["1->2"]["rejected"] == 0
     assert links["3->2"]["rejected"] >= 10 and links["3->4"]["rejected"] >= 10
     assert processes_with(env) == []
+
+
+def test_dgvf_run_uses_an_existing_secured_router(tmp_path):
+    """A site's router, started on its own from `dgvf credentials`' configuration; `dgvf run`
+    starts none and every process presents its certificate to this one."""
+    from runtime_helpers import DGVF, dgvf_run
+
+    env = run_env()
+    procs = Processes(env)
+    port = free_port()
+    creds = tmp_path / "creds"
+    made = subprocess.run([*DGVF, "credentials", CIRCLE, "--out", str(creds), "--listen", f"tls/127.0.0.1:{port}"],
+                          capture_output=True, text=True, timeout=60)
+    assert made.returncode == 0 and "router.json5" in made.stdout, made.stderr
+    try:
+        procs.start(["router", "--config", str(creds / "router.json5")], tmp_path / "router.log")
+        assert wait_until(lambda: socket.socket().connect_ex(("127.0.0.1", port)) == 0, 10)
+        proc, summary = dgvf_run([CIRCLE, "--duration", "14", "--router", f"tls/localhost:{port}",
+                                  "--credentials", str(creds)], tmp_path / "run", env, timeout=180)
+    finally:
+        procs.stop()
+    assert proc.returncode == 0 and summary["status"] == "completed", proc.stderr
+    assert "router" not in summary["processes"]["pids"] and summary["converged_at"] is not None
+    assert processes_with(env) == []

@@ -62,12 +62,18 @@ class LiveRun:
 
 
 def ask_epoch(session, swarm: str, timeout: float = 60.0) -> float:
-    """The launcher's epoch, asked like an agent asks (no signal handlers in the test process)."""
+    """The launcher's epoch, asked and believed as an agent does (no signal handlers here)."""
+    from dgvf.runtime.net import believable_epoch
+    from dgvf.runtime.protocol import Validator
+
+    validator = Validator()
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         for reply in session.get(f"dgvf/{swarm}/epoch", timeout=0.5):
             if reply.ok is not None:
-                return float(reply.ok.payload.to_bytes().decode())
+                value = validator.epoch(reply.ok.payload.to_bytes())
+                if believable_epoch(value, time.time()):
+                    return value
         time.sleep(0.1)
     raise AssertionError("no epoch")
 
