@@ -133,6 +133,9 @@ DECODERS = {
     "stats": lambda v, b: v.stats(b, 3),
     "event": lambda v, b: v.event(b),
     "epoch": lambda v, b: v.epoch(b),
+    "robot pose": lambda v, b: v.robot_pose(b, 3, 2),
+    "command": lambda v, b: v.command(b, 3, 2),
+    "sensed": lambda v, b: v.sensed(b, 3, 2),
 }
 
 

@@ -1,4 +1,4 @@
-"""Subcommands of the distributed runtime: router, agent, target, monitor, run, credentials."""
+"""Subcommands of the distributed runtime: router, agent, target, plant, monitor, run, credentials."""
 
 from __future__ import annotations
 
@@ -96,6 +96,13 @@ def cmd_target(args) -> int:
                credentials=_credentials(args, "target"), zenoh_config=args.zenoh_config)
 
 
+def cmd_plant(args) -> int:
+    from dgvf.plant.main import run
+
+    return run(_load(args), _connect(args), args.epoch, args.time_scale, args.exit_with_parent,
+               credentials=_credentials(args, "plant"), zenoh_config=args.zenoh_config)
+
+
 def cmd_monitor(args) -> int:
     from dgvf.monitor.main import run
 
@@ -153,6 +160,10 @@ def add_commands(sub) -> None:
     p = sub.add_parser("target", help="publish the target's pose")
     _common(p)
     p.set_defaults(func=cmd_target)
+
+    p = sub.add_parser("plant", help="simulate the robots' hardware and motion capture (external plant)")
+    _common(p)
+    p.set_defaults(func=cmd_plant)
 
     p = sub.add_parser("monitor", help="observe a swarm: errors, statistics, Rerun recording, summary")
     _common(p)

@@ -167,6 +167,44 @@ class Stats(msgspec.Struct, array_like=True, frozen=True):
     links: list[LinkStats]
 
 
+class RobotPose(msgspec.Struct, array_like=True, frozen=True):
+    """A robot's measured pose (motion capture or odometry), on ``robot/<id>/pose``."""
+
+    v: int
+    id: int
+    inc: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    p: list[float]    # position, 2 or 3 components
+    theta: float      # heading (rad)
+
+
+class Command(msgspec.Struct, array_like=True, frozen=True):
+    """What an agent tells its robot to do, on ``robot/<id>/cmd``: a unicycle's (v, omega[, z'])
+    or a single integrator's velocity."""
+
+    v: int
+    id: int
+    inc: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    u: list[float]
+
+
+class Sensed(msgspec.Struct, array_like=True, frozen=True):
+    """What a robot's sensor sees, on ``robot/<id>/sensed``: the other robots within range, each as
+    its position relative to this robot and its heading ([dx, dy(, dz), theta])."""
+
+    v: int
+    id: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    others: list[list[float]]
+
+
 class Event(msgspec.Struct, array_like=True, frozen=True):
     """A fault the launcher injected, or healed (the monitor records it)."""
 
@@ -245,6 +283,10 @@ _pose_decoder = msgspec.msgpack.Decoder(Pose)
 _state_decoder = msgspec.msgpack.Decoder(State)
 _stats_decoder = msgspec.msgpack.Decoder(Stats)
 _event_decoder = msgspec.msgpack.Decoder(Event)
+_robot_pose_decoder = msgspec.msgpack.Decoder(RobotPose)
+_command_decoder = msgspec.msgpack.Decoder(Command)
+_sensed_decoder = msgspec.msgpack.Decoder(Sensed)
+MAX_SENSED = 64          # robots a sensed message may list
 
 
 def encode(msg) -> bytes:
@@ -342,6 +384,48 @@ class Validator:
                          link.stale, *link.latency, *link.age]
         if min(counters, default=0) < 0 or not 0 <= msg.inc < _U32:
             return self.reject("bad counter")
+        return msg
+
+    def robot_pose(self, payload: bytes, sender: int, n: int) -> RobotPose | None:
+        msg = self._decode(_robot_pose_decoder, payload, MAX_POSE_BYTES)
+        if msg is None:
+            return None
+        if msg.id != sender:
+            return self.reject("sender does not match key")
+        if len(msg.p) != n:
+            return self.reject("wrong length")
+        if not (0 <= msg.inc < _U32 and msg.seq >= 0):
+            return self.reject("bad counter")
+        if not _finite(msg.t_sim, msg.t_wall, msg.theta, *msg.p):
+            return self.reject("not finite")
+        return msg
+
+    def command(self, payload: bytes, sender: int, size: int) -> Command | None:
+        msg = self._decode(_command_decoder, payload, MAX_COORD_BYTES)
+        if msg is None:
+            return None
+        if msg.id != sender:
+            return self.reject("sender does not match key")
+        if len(msg.u) != size:
+            return self.reject("wrong length")
+        if not (0 <= msg.inc < _U32 and msg.seq >= 0):
+            return self.reject("bad counter")
+        if not _finite(msg.t_sim, msg.t_wall, *msg.u):
+            return self.reject("not finite")
+        return msg
+
+    def sensed(self, payload: bytes, sender: int, n: int) -> Sensed | None:
+        msg = self._decode(_sensed_decoder, payload, MAX_TELEMETRY_BYTES)
+        if msg is None:
+            return None
+        if msg.id != sender:
+            return self.reject("sender does not match key")
+        if len(msg.others) > MAX_SENSED or any(len(o) != n + 1 for o in msg.others):
+            return self.reject("wrong length")
+        if msg.seq < 0:
+            return self.reject("bad counter")
+        if not _finite(msg.t_sim, msg.t_wall, *(c for o in msg.others for c in o)):
+            return self.reject("not finite")
         return msg
 
     def event(self, payload: bytes) -> Event | None:

@@ -293,6 +293,33 @@ class Network(_Strict, kw_only=True):
     prediction: Literal["nominal", "none"] = "nominal"  # w_j + w*' (t - t_j), or hold
 
 
+class Plant(_Strict, kw_only=True):
+    """Who moves the robots: the agents' own simulated plants (internal), or commands to robots
+    that report their poses (external: `dgvf plant`, or real robots). The plant-side keys set the
+    stand-in `dgvf plant`; the agent-side keys hold for real robots too."""
+
+    kind: Literal["internal", "external"] = "internal"
+    format: Literal["dgvf", "rmw_zenoh", "ros2dds"] = "dgvf"   # layouts and keys of poses and commands
+    namespace: str = "robot{i}"          # ROS 2 formats: a robot's namespace ({i}: its id)
+    domain_id: Annotated[int, Meta(ge=0, le=232)] = 0
+    pose_timeout: Positive = 0.3         # s, agent: without a newer pose, stop the robot
+    latency_ms: NonNegative = 0.0        # `dgvf plant`: actuation latency (ms, simulated)
+    pose_rate_hz: Annotated[float, Meta(gt=0, le=2000)] = 100.0   # `dgvf plant`: poses per second
+    pose_noise_std: NonNegative = 0.0    # m, `dgvf plant`: measurement noise on positions
+    heading_noise_std: NonNegative = 0.0  # rad
+    command_timeout: Positive = 0.3      # s, `dgvf plant`: a robot without a newer command stops
+
+
+class Safety(_Strict, kw_only=True):
+    """Collision avoidance from sensing (a CBF safety filter in each agent; external plant only)."""
+
+    distance: NonNegative = 0.0          # m, no two robots closer than this; 0: no filter
+    gamma: Positive = 2.0                # 1/s, how fast a robot may approach the boundary
+    sensing_range: Positive = 1.0        # m, the robots a robot's sensor sees
+    lookahead: Positive = 0.05           # m, unicycles: the filtered point ahead of the centre
+    sensed_rate_hz: Annotated[float, Meta(gt=0, le=1000)] = 30.0  # `dgvf plant`: sensed messages per second
+
+
 class Delay(_Strict, kw_only=True):
     time_ms: NonNegative = 0.0
     jitter_ms: NonNegative = 0.0
@@ -445,5 +472,7 @@ class ScenarioSpec(_Strict, kw_only=True):
     network: Network = msgspec.field(default_factory=Network)
     faults: Faults | None = None
     limits: Limits = msgspec.field(default_factory=Limits)
+    plant: Plant = msgspec.field(default_factory=Plant)
+    safety: Safety = msgspec.field(default_factory=Safety)
     tolerances: Tolerances = msgspec.field(default_factory=Tolerances)
     integration: Integration = msgspec.field(default_factory=Integration)

@@ -1,0 +1,1 @@
+"""The plant process: robots' dynamics driven by their agents' commands (`dgvf plant`)."""

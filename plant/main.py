@@ -1,0 +1,93 @@
+"""`dgvf plant --scenario S`: the robots' hardware and motion capture, as one process.
+
+It stands in for real robots: it integrates every robot's dynamics from the commands its agent
+publishes (plant/robots.py: actuation latency, the model's speed and turn limits, a watchdog that
+stops a robot without commands), and publishes each robot's measured pose at the motion-capture
+rate (`plant.pose_rate_hz`, with `plant.pose_noise_std`) and what each robot's sensor sees (the
+robots within `safety.sensing_range`), on that robot's own keys, in the scenario's
+`plant.format` (dgvf.runtime.robot_io). Robots do not stop existing when their agent does: a
+restarted agent finds its robot where it stopped.
+
+It ticks on the shared clock (the launcher's epoch, or --epoch) like the agents.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import sys
+import time
+
+from dgvf.core.scenario.build import Scenario
+from dgvf.runtime import protocol
+from dgvf.runtime.net import Stop, fetch_epoch, open_session
+from dgvf.runtime.robot_io import RobotIO
+
+from .robots import Fleet
+
+
+def log(text: str) -> None:
+    print(f"plant: {text}", file=sys.stderr, flush=True)
+
+
+def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
+        parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None) -> int:
+    import zenoh
+    from zenoh.handlers import RingChannel
+
+    plant, safety = s.spec.plant, s.spec.safety
+    keys = protocol.Keys(s.name)
+    fleet = Fleet(s)
+    period = 1.0 / plant.pose_rate_hz
+    sensed_every = max(1, round(plant.pose_rate_hz / safety.sensed_rate_hz))
+    validator = protocol.Validator()
+    stop = Stop(parent_pid)
+    session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
+                           announce=log)
+    try:
+        io = [RobotIO(s, i) for i in range(s.count)]
+        drop = zenoh.CongestionControl.DROP
+        pose_pubs = [session.declare_publisher(r.pose_key, congestion_control=drop, express=True) for r in io]
+        sensed_pubs = [session.declare_publisher(r.sensed_key, congestion_control=drop) for r in io] \
+            if safety.distance > 0 else None
+        cmds = [session.declare_subscriber(r.cmd_key, RingChannel(8)) for r in io]
+        token = session.liveliness().declare_token(keys.alive("plant", "plant"))
+        if epoch is None:
+            epoch = fetch_epoch(session, keys.epoch, stop, log)
+            if epoch is None:
+                return 0
+        for r in io:
+            r.epoch, r.scale = epoch, time_scale
+        period_wall = period / time_scale
+        k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
+        log(f"{s.count} robots, poses at {plant.pose_rate_hz:g} Hz on {io[0].pose_key} ... "
+            f"({plant.format}), commands on {io[0].cmd_key} ..., latency {plant.latency_ms:g} ms")
+        gc.freeze()
+        lead = 2 * period + s.spec.limits.clock_skew * time_scale
+        t_prev = k * period
+        while stop.wait_until(epoch + k * period_wall):
+            behind = time.time() - (epoch + k * period_wall)
+            if behind > period_wall:  # missed ticks: integrate over them, publish the present
+                k += int(behind / period_wall)
+            t = k * period
+            for i, sub in enumerate(cmds):
+                while (sample := sub.try_recv()) is not None:
+                    cmd = io[i].decode_command(sample.payload.to_bytes(), validator, t)
+                    if cmd is None or cmd.t_sim > t + lead:
+                        continue
+                    fleet.robots[i].command(t, cmd.u)
+            fleet.step(t_prev, t - t_prev)
+            t_prev = t
+            poses = [fleet.measured(i) for i in range(s.count)]
+            for i, (p, theta) in enumerate(poses):
+                pose_pubs[i].put(io[i].encode_pose(t, p, theta), attachment=io[i].attachment)
+            if sensed_pubs is not None and k % sensed_every == 0:
+                for i in range(s.count):
+                    msg = protocol.Sensed(protocol.VERSION, i, k, t, time.time(), fleet.sensed(i, poses))
+                    sensed_pubs[i].put(protocol.encode(msg))
+            k += 1
+        token.undeclare()
+        log(f"stopping ({stop.reason}); dropped commands: {dict(validator.rejected) or 'none'}")
+        return 0
+    finally:
+        session.close()

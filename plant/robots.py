@@ -1,0 +1,123 @@
+"""The robots a plant simulates: their dynamics driven by commands, as real hardware would move.
+
+Each robot applies a command ``latency`` seconds after it arrives (actuation latency), saturated
+to its model's limits (v_max, omega_max, climb_max of the scenario's [robot]), and stops when no
+command has arrived for ``command_timeout`` (a real robot's watchdog). A unicycle moves on the
+exact arc of constant (v, omega) over a step; a single integrator in a straight line. Measured
+poses carry seeded Gaussian noise. The sensor of robot i sees the robots within
+``sensing_range``: their positions relative to robot i and their headings.
+
+Times are simulated seconds on the shared clock; plain Python floats (no numpy).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections import deque
+from dataclasses import dataclass, field
+
+from dgvf.core.scenario.build import Scenario
+
+
+def _clip(v: float, limit: float) -> float:
+    return max(-limit, min(limit, v))
+
+
+@dataclass
+class Robot:
+    n: int
+    unicycle: bool
+    x: list[float]
+    theta: float
+    v_max: float = math.inf
+    omega_max: float = math.inf
+    climb_max: float = math.inf
+    latency: float = 0.0
+    command_timeout: float = 0.3
+    u: tuple[float, ...] = ()
+    last_command: float = -math.inf      # sim time the last command arrived
+    queue: deque = field(default_factory=deque)   # (t_apply, u)
+    stopped: bool = True
+
+    def saturate(self, u: tuple[float, ...]) -> tuple[float, ...]:
+        if self.unicycle:
+            out = [_clip(u[0], self.v_max), _clip(u[1], self.omega_max)]
+            if self.n == 3:
+                out.append(_clip(u[2], self.climb_max))
+            return tuple(out)
+        speed = math.sqrt(sum(c * c for c in u))
+        scale = min(1.0, self.v_max / speed) if speed > 0 else 1.0
+        return tuple(c * scale for c in u)
+
+    def command(self, t: float, u: tuple[float, ...]) -> None:
+        """A command arriving at simulated time t; it acts from t + latency."""
+        self.last_command = t
+        self.queue.append((t + self.latency, self.saturate(u)))
+
+    def step(self, t: float, dt: float) -> None:
+        """Move from t to t + dt."""
+        while self.queue and self.queue[0][0] <= t:
+            self.u = self.queue.popleft()[1]
+        self.stopped = t - self.last_command > self.command_timeout or not self.u
+        if self.stopped:
+            return
+        if self.unicycle:
+            v, w = self.u[0], self.u[1]
+            th = self.theta
+            if abs(w) > 1e-9:
+                self.x[0] += v / w * (math.sin(th + w * dt) - math.sin(th))
+                self.x[1] -= v / w * (math.cos(th + w * dt) - math.cos(th))
+            else:
+                self.x[0] += v * dt * math.cos(th)
+                self.x[1] += v * dt * math.sin(th)
+            self.theta = math.atan2(math.sin(th + w * dt), math.cos(th + w * dt))
+            if self.n == 3:
+                self.x[2] += self.u[2] * dt
+        else:
+            for j in range(self.n):
+                self.x[j] += self.u[j] * dt
+
+
+class Fleet:
+    def __init__(self, s: Scenario):
+        plant = s.spec.plant
+        self.s, self.n = s, s.n
+        self.robots = []
+        for i in range(s.count):
+            m = s.robot_dynamics(i).model
+            y = s.initial_state(i)
+            unicycle = not m.exact_transport
+            self.robots.append(Robot(
+                s.n, unicycle, list(y[: s.n]), y[s.n] if unicycle else 0.0, v_max=m.v_max,
+                omega_max=getattr(m, "omega_max", math.inf), climb_max=getattr(m, "climb_max", math.inf),
+                latency=plant.latency_ms / 1000.0, command_timeout=plant.command_timeout))
+        self.noise = [random.Random(f"{s.spec.seed}/plant/{i}") for i in range(s.count)]
+        self.pose_std, self.heading_std = plant.pose_noise_std, plant.heading_noise_std
+        self.sensing_range = s.spec.safety.sensing_range
+
+    def step(self, t: float, dt: float) -> None:
+        for r in self.robots:
+            r.step(t, dt)
+
+    def measured(self, i: int) -> tuple[tuple[float, ...], float]:
+        """Robot i's pose as the motion capture reports it (with noise)."""
+        r, rng = self.robots[i], self.noise[i]
+        p = tuple(c + rng.gauss(0.0, self.pose_std) for c in r.x) if self.pose_std else tuple(r.x)
+        theta = r.theta + rng.gauss(0.0, self.heading_std) if self.heading_std else r.theta
+        return p, theta
+
+    def sensed(self, i: int, poses: list[tuple[tuple[float, ...], float]]) -> list[list[float]]:
+        """What robot i's sensor sees, from the measured poses: [dx, dy(, dz), theta] per robot in range."""
+        pi = poses[i][0]
+        out = []
+        for j, (pj, th) in enumerate(poses):
+            if j != i:
+                d = [a - b for a, b in zip(pj, pi, strict=True)]
+                if math.sqrt(sum(c * c for c in d)) <= self.sensing_range:
+                    out.append([*d, th])
+        return out
+
+    def min_distance(self) -> float:
+        pts = [r.x for r in self.robots]
+        return min((math.dist(a, b) for k, a in enumerate(pts) for b in pts[k + 1:]), default=math.inf)
