@@ -1,0 +1,74 @@
+"""Two behaviours compute exactly what they computed before the m-behaviour generalisation.
+
+tests/golden/m2.json was written by tests/golden/record_m2.py at commit 80e7e7f (two behaviours
+only). Where this machine's transcendental functions match the recording's (``fingerprint``),
+every float must be equal, bit for bit: the generalised code keeps the arithmetic order of m = 2.
+Elsewhere a different libm or SIMD kernel changes the last bits of sin and cos, and adaptive steps
+amplify them, so the comparison falls back to a tolerance and says so.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from golden import record_m2 as rec
+
+DATA = json.loads(Path(rec.OUT).read_text())
+SAME_MACHINE = DATA["fingerprint"] == rec.fingerprint()
+
+
+def assert_same(ours, recorded, what):
+    ours, recorded = np.asarray(ours, dtype=float), np.asarray(recorded, dtype=float)
+    if SAME_MACHINE:
+        same = ours.shape == recorded.shape and np.array_equal(ours, recorded)
+        assert same, f"{what}: differs from the two-behaviour recording"
+    else:
+        assert np.allclose(ours, recorded, rtol=1e-6, atol=1e-9), f"{what} (other libm: to 1e-6)"
+
+
+def compare_summaries(ours: dict, recorded: dict, what: str):
+    for key, value in recorded.items():
+        if isinstance(value, dict):
+            compare_summaries(ours[key], value, f"{what}.{key}")
+        elif isinstance(value, float) or (isinstance(value, list) and value
+                                          and isinstance(value[0], float)):
+            assert_same(ours[key], value, f"{what}.{key}")
+        elif SAME_MACHINE or key not in ("steps", "rejected", "converged_at"):
+            assert ours[key] == value, f"{what}.{key}: {ours[key]!r} != {value!r}"
+
+
+def check_sim_case(case):
+    ours = rec.sim_case(case["scenario"], case["overrides"], case["duration"])
+    what = f"{case['scenario']} {case['overrides']}"
+    compare_summaries(ours["summary"], case["summary"], what)
+    assert_same(ours["final_state"], case["final_state"], f"{what}: final state")
+    if SAME_MACHINE:
+        assert ours["digests"] == case["digests"], f"{what}: recorded errors or trajectories differ"
+
+
+@pytest.mark.parametrize("case", DATA["fast"], ids=lambda c: f"{c['scenario']}{c['overrides']}")
+def test_short_runs_are_bit_for_bit(case):
+    check_sim_case(case)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", DATA["full"], ids=lambda c: f"{c['scenario']}{c['overrides']}")
+def test_whole_runs_are_bit_for_bit(case):
+    check_sim_case(case)
+
+
+def test_scalar_building_blocks_are_bit_for_bit():
+    """Field, rates, the split and Dormand-Prince steps and the robot process's fused step."""
+    ours = rec.scalar_cases()
+    assert len(ours) == len(DATA["scalar"])
+    for j, (a, b) in enumerate(zip(ours, DATA["scalar"], strict=True)):
+        assert a.keys() == b.keys()
+        for key in b:
+            flat_a = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in
+                                     (a[key] if isinstance(a[key], list) else [a[key]])])
+            flat_b = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in
+                                     (b[key] if isinstance(b[key], list) else [b[key]])])
+            assert_same(flat_a, flat_b, f"scalar case {j}: {key}")
