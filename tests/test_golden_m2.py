@@ -18,6 +18,9 @@ from golden import record_m2 as rec
 
 DATA = json.loads(Path(rec.OUT).read_text())
 SAME_MACHINE = DATA["fingerprint"] == rec.fingerprint()
+#: built-ins whose defaults changed since the recording, and the keys that restore the recorded
+#: behaviour: paper-enclosing's target is pinned now; the paper's unpinned DGVF is the recording.
+RESTORE = {"paper-enclosing": ["target.leader=false"]}
 
 
 def assert_same(ours, recorded, what):
@@ -41,7 +44,8 @@ def compare_summaries(ours: dict, recorded: dict, what: str):
 
 
 def check_sim_case(case):
-    ours = rec.sim_case(case["scenario"], case["overrides"], case["duration"])
+    overrides = RESTORE.get(case["scenario"], []) + case["overrides"]
+    ours = rec.sim_case(case["scenario"], overrides, case["duration"])
     what = f"{case['scenario']} {case['overrides']}"
     compare_summaries(ours["summary"], case["summary"], what)
     assert_same(ours["final_state"], case["final_state"], f"{what}: final state")

@@ -1,39 +1,48 @@
 """The integrators: order, stability on the stiff coupling, and exactness on the path."""
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
 from dgvf.core.backend import SCALAR
-from dgvf.core.curves import Circle, ExpressionCurve, Polynomial
+from dgvf.core.curves import Circle, ExpressionCurve, Lissajous, Polynomial
 from dgvf.core.expressions import Expression1D
 from dgvf.core.integrate import dopri_step, make_stepper, split_step
 from dgvf.core.models import Dynamics, SingleIntegrator, Unicycle
 
-ENCLOSING_G = ExpressionCurve(Expression1D("10*sin(s)*atan(s)"), Expression1D("0"), Expression1D("10*cos(s)"))
+ENCLOSING_G = ExpressionCurve(Expression1D("10*sin(s)*atan(s)"), Expression1D("0"),
+                              Expression1D("10*cos(s)"))
 
 
 def si(k=1.0):
-    return Dynamics(3, SingleIntegrator(), Circle(30.0), ENCLOSING_G, (k, k, k), 0.0, 0.0, 3.0, 3.0)
+    return Dynamics(3, SingleIntegrator(), (Circle(30.0), ENCLOSING_G), (k, k, k), (0.0, 0.0),
+                    (3.0, 3.0))
+
+
+def split(dyn, t, y, h):
+    """One split ROS2 step of a lone robot (no neighbours)."""
+    return split_step(t, y, h, lambda t, y, dt: dyn.transport(y, dt, None, SCALAR),
+                      lambda t, y: dyn.relaxation_rates(y, (0.0,) * dyn.m, None, SCALAR),
+                      lambda y, fld, a: dyn.solver(fld, 0.0, a, SCALAR))
 
 
 def run_fixed(dyn, y0, h, T, method):
     y, t = y0, 0.0
-    for _ in range(int(round(T / h))):
+    for _ in range(round(T / h)):
         if method == "split":
-            y = split_step(t, y, h, lambda t, y, dt: dyn.transport(y, dt, None, SCALAR),
-                           lambda t, y: dyn.relaxation_rates(y, 0.0, 0.0, None, SCALAR),
-                           lambda y, fld, a: dyn.solver(fld, 0.0, a, SCALAR))[0]
+            y = split(dyn, t, y, h)[0]
         else:
-            y = dopri_step(t, y, h, lambda t, y: dyn.rates(y, 0.0, 0.0, None, SCALAR))[0]
+            y = dopri_step(t, y, h, lambda t, y: dyn.rates(y, (0.0,) * dyn.m, None, SCALAR))[0]
         t += h
     return np.array(y)
 
 
-def near_path(dyn, w1=0.3, w2=1.2, off=(0.5, -0.3, 0.2)):
-    f, g = dyn.f.jet(w1, SCALAR)[0], dyn.g.jet(w2, SCALAR)[0]
-    return tuple(f[j] + g[j] + off[j] for j in range(3)) + (0.0, w1, w2)
+def near_path(dyn, w1=0.3, w2=1.2, off=(0.5, -0.3, 0.2), w3=0.7):
+    w = (w1, w2, w3)[:dyn.m]
+    pos = [c.jet(wk, SCALAR)[0] for c, wk in zip(dyn.curves, w, strict=True)]
+    return (*(sum(p[j] for p in pos) + off[j] for j in range(3)), 0.0, *w)
 
 
 @pytest.mark.parametrize("method, order, hs, T", [
@@ -49,7 +58,7 @@ def test_observed_order(method, order, hs, T):
     y0 = near_path(dyn)
     ref = run_fixed(dyn, y0, hs[-1] / 8, T, method)
     errs = [np.abs(run_fixed(dyn, y0, h, T, method) - ref).max() for h in hs]
-    rates = [math.log2(a / b) for a, b in zip(errs, errs[1:])]
+    rates = [math.log2(a / b) for a, b in itertools.pairwise(errs)]
     assert rates[-1] > order - 0.3, (errs, rates)
 
 
@@ -58,9 +67,7 @@ def test_split_step_is_stable_far_beyond_the_explicit_limit():
     dyn = si()
     y = near_path(dyn, off=(5.0, -4.0, 3.0))
     for _ in range(400):
-        y = split_step(0.0, y, 0.1, lambda t, y, dt: dyn.transport(y, dt, None, SCALAR),
-                       lambda t, y: dyn.relaxation_rates(y, 0.0, 0.0, None, SCALAR),
-                       lambda y, fld, a: dyn.solver(fld, 0.0, a, SCALAR))[0]
+        y = split(dyn, 0.0, y, 0.1)[0]
     assert math.hypot(*dyn.field(y, None, SCALAR).phi) < 1e-6
 
 
@@ -68,27 +75,36 @@ def test_on_the_path_a_step_of_any_size_keeps_phi_zero():
     dyn = si()
     y = near_path(dyn, off=(0.0, 0.0, 0.0))
     for h in (0.001, 0.05, 0.5):
-        y_new, est, _, _ = split_step(0.0, y, h, lambda t, y, dt: dyn.transport(y, dt, None, SCALAR),
-                                      lambda t, y: dyn.relaxation_rates(y, 0.0, 0.0, None, SCALAR),
-                                      lambda y, fld, a: dyn.solver(fld, 0.0, a, SCALAR))
+        y_new, est, _, _ = split(dyn, 0.0, y, h)
         assert math.hypot(*dyn.field(y_new, None, SCALAR).phi) < 1e-12
-        assert y_new[4] == pytest.approx(y[4] + 3.0 * h) and y_new[5] == pytest.approx(y[5] + 3.0 * h)
+        assert y_new[4] == pytest.approx(y[4] + 3.0 * h)
+        assert y_new[5] == pytest.approx(y[5] + 3.0 * h)
         assert max(abs(e) for e in est) < 1e-12
 
 
-@pytest.mark.parametrize("model", ["single_integrator", "unicycle"])
-def test_adaptive_stepper_matches_a_tight_reference(model):
+WAVE = Lissajous((0.0, 0.0, 3.0), (0.0, 0.0, 1.0))  # a vertical wave (0, 0, 3 sin s)
+
+
+@pytest.mark.parametrize("model, m", [
+    ("single_integrator", 2), ("unicycle", 2),
+    pytest.param("single_integrator", 3, marks=pytest.mark.slow),
+    pytest.param("unicycle", 3, marks=pytest.mark.slow)])
+def test_adaptive_stepper_matches_a_tight_reference(model, m):
     """From 20 m off the path, the adaptive run ends where a fixed tiny-step run ends."""
     if model == "unicycle":
-        dyn = Dynamics(2, Unicycle(k_theta=10.0), Polynomial((0.0, 1.0), (0.0, 0.0, 0.01)), Circle(28.0),
-                       (1.0, 1.0), 0.0, 0.0, 3.0, 2.0)
-        y0 = (5.0, 3.0, 0.7, 0.0, 0.0)
+        n = 2 if m == 2 else 3
+        curves = (Polynomial((0.0, 1.0), (0.0, 0.0, 0.01)), Circle(28.0), WAVE)[:m]
+        dyn = Dynamics(n, Unicycle(k_theta=10.0), curves, (1.0,) * n, (0.0,) * m,
+                       (3.0, 2.0, 1.5)[:m])
+        y0 = (5.0, 3.0, 0.7, 0.0, 0.0) if m == 2 else (5.0, 3.0, 1.0, 0.7, 0.0, 0.0, 0.0)
     else:
-        dyn = si()
+        dyn = si() if m == 2 else Dynamics(3, SingleIntegrator(), (Circle(30.0), ENCLOSING_G, WAVE),
+                                           (1.0,) * 3, (0.0,) * 3, (3.0, 3.0, 1.5))
         y0 = near_path(dyn, off=(12.0, -10.0, 11.0))
     stepper = make_stepper(
         model == "single_integrator", lambda t, y, dt: dyn.transport(y, dt, None, SCALAR),
-        lambda t, y: (dyn.relaxation_rates if model == "single_integrator" else dyn.rates)(y, 0.0, 0.0, None, SCALAR),
+        lambda t, y: (dyn.relaxation_rates if model == "single_integrator" else dyn.rates)(
+            y, (0.0,) * m, None, SCALAR),
         lambda y, fld, a: dyn.solver(fld, 0.0, a, SCALAR),
         lambda y, est, fld: dyn.step_error(y, est, fld, 1e-8, 1e-4, SCALAR), h=1e-3, h_max=0.05)
     y = stepper.advance(0.0, y0, 6.0)

@@ -1,19 +1,29 @@
-"""The distributed guiding vector field of the paper (sections II-III), written once.
+"""The distributed guiding vector field of the paper (sections II-III), once, for m behaviours.
 
-Robot i has position x in R^n and virtual coordinates w1, w2; f(w1) is the interception path and
-g(w2) the enclosing orbit. With the paper's lambda_w1 = (-1)^(n+2) w1*' and
-lambda_w2 = (-1)^(n+1) w2*', the wedge-product field (paper eq. expansion_higherGVF) reduces to
+Robot i has position x in R^n and virtual coordinates w_1..w_m; behaviour k is a curve f_k(w_k):
+f_1 the interception path (or the target's position), f_2 = g the enclosing orbit, f_3.. further
+behaviours on their own clocks. With the paper's lambda (lambda_w1 = (-1)^(n+2) w1*',
+lambda_w2 = (-1)^(n+1) w2*' for m = 2) the wedge-product field (paper eq. expansion_higherGVF)
+reduces to
 
-    phi    = x - f(w1) - g(w2)                           path error, R^n
-    chi_x  = w1*' f'(w1) + w2*' g'(w2) + v_ff - K phi    (v_ff: target velocity feed-forward, 0 in the paper)
-    chi_w1 = w1*' + sum_j k_j phi_j f_j'(w1)
-    chi_w2 = w2*' + sum_j k_j phi_j g_j'(w2)
+    phi    = x - sum_k f_k(w_k)                             path error, R^n
+    chi_x  = sum_k w_k*' f_k'(w_k) + v_ff - K phi           (v_ff: target velocity feed-forward)
+    chi_wk = w_k*' + sum_j k_j phi_j f_k,j'(w_k)            k = 1..m
 
-and the coordination of eq. (motion_coordination_parts_sur), with Delta_ij = w*_i - w*_j, adds
+and the coordination of eq. (motion_coordination_parts_sur), with Delta_k,ij = w*_k,i - w*_k,j,
+adds per coordinate, over the robots i listens to (N_i), with its own gain kc_k,
 
-    X_w1,i = chi_w1,i - kc1 sum_{j in N_i} (w1_i - w1_j - Delta1_ij)      (w2 likewise with kc2).
+    X_wk,i = chi_wk,i - kc_k sum_{j in N_i} (w_k,i - w_k,j - Delta_k,ij).
+
+A pinned target is a virtual leader of the w1 consensus: robot i that hears it adds
+-kc_L (w1_i - w1*_i - w1_L(t)), with w1_L(t) the target's own parameter (its offset is 0).
+
+The field never vanishes while some w_k*' != 0: if chi_x = 0 then K phi = sum_k w_k*' f_k', so
+chi_w = (I + M) w*' with M the Gram matrix of the f_k', and I + M is positive definite.
 
 Vectors are tuples of components, each a float (one robot) or an array (N,) (see dgvf.core.backend).
+For m = 2 every sum is evaluated in the order of the original two-term code, so results are
+bit-for-bit those of the paper's two behaviours (tests/test_golden_m2.py).
 """
 
 from __future__ import annotations
@@ -26,47 +36,108 @@ from dgvf.core.backend import dot
 class Field(NamedTuple):
     phi: tuple        # path error, n components
     chi_x: tuple      # desired velocity, n components
-    chi_w1: object    # desired rate of w1 before coordination
-    chi_w2: object
-    df: tuple         # f'(w1), n components (kept for the W-solve and the heading feed-forward)
-    dg: tuple         # g'(w2)
-    ddf: tuple        # f''(w1)
-    ddg: tuple        # g''(w2)
+    chi_w: tuple      # desired rates of w_1..w_m before coordination, m components
+    d: tuple          # f_k'(w_k), m tuples of n components (the W-solve, the heading feed-forward)
+    dd: tuple         # f_k''(w_k), likewise
+
+    # The two-behaviour names (f = f_1, g = f_2).
+    @property
+    def chi_w1(self):
+        return self.chi_w[0]
+
+    @property
+    def chi_w2(self):
+        return self.chi_w[1]
+
+    @property
+    def df(self) -> tuple:
+        return self.d[0]
+
+    @property
+    def dg(self) -> tuple:
+        return self.d[1]
+
+    @property
+    def ddf(self) -> tuple:
+        return self.dd[0]
+
+    @property
+    def ddg(self) -> tuple:
+        return self.dd[1]
 
 
-def guiding_field(x: tuple, f_jet: tuple, g_jet: tuple, k: tuple, w1_speed: float,
-                  w2_speed: float, v_ff: tuple | None = None) -> Field:
-    """The path-following part chi of the field for robots at x with jets f = (f, f', f''), g likewise.
+def guiding_field(x: tuple, jets: tuple, k: tuple, speeds: tuple,
+                  v_ff: tuple | None = None) -> Field:
+    """The path-following part chi of the field for robots at x.
 
-    ``k`` holds the n path gains k_j; ``w1_speed``, ``w2_speed`` are the desired parametric speeds
-    w1*', w2*'; ``v_ff`` an optional velocity added to chi_x (a moving target's estimated velocity).
+    ``jets`` holds one jet (f_k, f_k', f_k'') per behaviour (m >= 2), each a tuple of 3 component
+    tuples (dgvf.core.curves); ``k`` the n path gains k_j (1/s); ``speeds`` the m desired parametric
+    speeds w_k*' (1/s); ``v_ff`` an optional velocity added to chi_x (a moving target's estimate).
     """
     n = len(x)
-    f, df, ddf = (c[:n] for c in f_jet)
-    g, dg, ddg = (c[:n] for c in g_jet)
-    phi = tuple(xj - fj - gj for xj, fj, gj in zip(x, f, g, strict=True))
+    d = tuple(jet[1][:n] for jet in jets)
+    dd = tuple(jet[2][:n] for jet in jets)
+    # f_1 and f_2 in one pass, then the further behaviours: ((x - f_1) - f_2) - f_3 ...
+    # (positions have 3 components, x has n: zip stops at n)
+    phi = [xj - a - b for xj, a, b in zip(x, jets[0][0], jets[1][0], strict=False)]
+    for jet in jets[2:]:
+        phi = [pj - c for pj, c in zip(phi, jet[0], strict=False)]
+    phi = tuple(phi)
     kphi = tuple(kj * pj for kj, pj in zip(k, phi, strict=True))
-    chi_x = tuple(w1_speed * a + w2_speed * b - c for a, b, c in zip(df, dg, kphi, strict=True))
+    s1, s2 = speeds[0], speeds[1]
+    if len(jets) == 2:
+        chi_x = tuple(s1 * a + s2 * b - c for a, b, c in zip(d[0], d[1], kphi, strict=True))
+    else:
+        v = [s1 * a + s2 * b for a, b in zip(d[0], d[1], strict=True)]
+        for sk, dk in zip(speeds[2:], d[2:], strict=True):
+            v = [vj + sk * b for vj, b in zip(v, dk, strict=True)]
+        chi_x = tuple(vj - c for vj, c in zip(v, kphi, strict=True))
     if v_ff is not None:
         chi_x = tuple(c + v for c, v in zip(chi_x, v_ff, strict=True))
-    chi_w1 = w1_speed + dot(kphi, df)
-    chi_w2 = w2_speed + dot(kphi, dg)
-    return Field(phi, chi_x, chi_w1, chi_w2, df, dg, ddf, ddg)
+    chi_w = tuple(sk + dot(kphi, dk) for sk, dk in zip(speeds, d, strict=True))
+    return Field(phi, chi_x, chi_w, d, dd)
 
 
-def coordination(w_i: float, ref_i: float, neighbours: list[tuple[float, float]], kc: float) -> float:
-    """-kc sum_j (w_i - w_j - (w*_i - w*_j)) for one robot; ``neighbours`` holds (w_j, w*_j)."""
+def coordination(w_i: float, ref_i: float, neighbours: list[tuple[float, float]], kc: float,
+                 leader: float | None = None, kc_leader: float = 0.0) -> float:
+    """One robot's coordination term for one coordinate w_k (floats; the robot process's form).
+
+        -kc sum_j (w_i - w_j - (w*_i - w*_j))  [ - kc_L (w_i - w*_i - w_L) ]
+
+    ``neighbours`` holds (w_j, w*_j) of the robots i listens to; ``leader`` is the virtual leader's
+    parameter w1_L(t) when robot i hears a pinned target (w1 only), with gain ``kc_leader``.
+    """
     own = w_i - ref_i
     total = 0.0
     for w_j, ref_j in neighbours:
         total += own - (w_j - ref_j)
-    return -kc * total
+    c = -kc * total
+    if leader is not None:
+        c = c + leader_coordination(w_i, ref_i, leader, kc_leader)
+    return c
+
+
+def leader_coordination(w, ref, leader, kc_leader):
+    """-kc_L (w1_i - w1*_i - w1_L): the directed edge from a pinned target (floats or arrays)."""
+    return -kc_leader * ((w - ref) - leader)
 
 
 def coordination_all(w, ref, edges_a, edges_b, kc: float):
-    """The same term for all robots at once: -kc L (w - w*), with the graph as edge index arrays."""
+    """All robots at once, undirected graph: -kc L (w - w*), edges as index arrays (a < b)."""
     import numpy as np
 
     e = (w[edges_a] - ref[edges_a]) - (w[edges_b] - ref[edges_b])
     n = w.shape[0]
     return -kc * (np.bincount(edges_a, e, n) - np.bincount(edges_b, e, n))
+
+
+def coordination_directed(w, ref, sources, listeners, kc: float):
+    """All robots at once over a directed graph: -kc (D_in - A)(w - w*).
+
+    Edge e runs from ``sources[e]`` to ``listeners[e]`` (the listener hears the source); only
+    listeners are pulled, so a root keeps its own w.
+    """
+    import numpy as np
+
+    e = (w[listeners] - ref[listeners]) - (w[sources] - ref[sources])
+    return -kc * np.bincount(listeners, e, w.shape[0])

@@ -1,14 +1,17 @@
 """A fused split step for one single integrator on Python floats: the robot process's fast path.
 
 The same arithmetic as dgvf.core.models.Dynamics (transport, relaxation_rates, solver, step_error)
-composed by dgvf.core.integrate.split_step, written out without tuples, generators or closures, and
-reusing curve evaluations between the transport and the relaxation. bench/agents.py showed the
-need (the generic step took ~0.1 ms of a ~0.4 ms tick budget); tests/test_scalar_step.py proves
-the two agree to rounding on random states.
+composed by dgvf.core.integrate.split_step, written out without tuples, generators or closures
+over the state, and reusing curve evaluations between the transport and the relaxation.
+bench/agents.py showed the need (the generic step took ~0.1 ms of a ~0.4 ms tick budget);
+tests/test_scalar_step.py proves the two agree to rounding on random states, for m = 2, 3, 4.
+m = 2 is written out with named scalars (the paper's two behaviours, and the fleets that run
+now): on cheap curves the loops over behaviours cost twice the time of the whole step.
 
-The neighbours enter through c_m(w) = -kc_m (d (w - w*_i) - S_m), with d the number of neighbours
-in the sum and S_m = sum_j (w_m,j(t) - w*_m,j) their predicted values at the step's midpoint time
-(where split_step evaluates the relaxation).
+The neighbours enter through c_k(w) = -kc_k (d (w_k - w*_k,i) - S_k), with d the number of
+neighbours in the sum and S_k = sum_j (w_k,j(t) - w*_k,j) their predicted values at the step's
+midpoint time (where split_step evaluates the relaxation). A pinned target adds
+-kc_L (w1 - w1*_i - w1_L(t)) to c_1.
 """
 
 from __future__ import annotations
@@ -18,69 +21,99 @@ import math
 from dgvf.core.backend import SCALAR as _SCALAR
 from dgvf.core.integrate import GAMMA
 from dgvf.core.models import Dynamics
+from dgvf.core.spd import spd_solver
 
 
 class ScalarSplitStep:
-    """``step(t, y, h) -> (y+, est, y_mid, err)`` for Stepper, with ``err`` already scaled."""
+    """``step(t, y, h) -> (y+, est, y_mid, err)`` for Stepper, with ``err`` already scaled.
 
-    def __init__(self, dyn: Dynamics, ref: tuple[float, float], atol: float, rtol: float):
+    ``ref`` holds the robot's m reference offsets w*_k,i. Set before stepping:
+
+    - ``neighbours``: callable t -> (d, S) with S the m sums S_k (a tuple); the two-behaviour
+      form (d, S1, S2) is accepted as well;
+    - ``target``: callable t -> (p_hat, v_hat or None), when f_1 is the target;
+    - ``leader``: callable t -> w1_L(t), when the robot hears a pinned target, with
+      ``leader_gain`` kc_L (dgvf.core.scenario.build.Leader).
+    """
+
+    def __init__(self, dyn: Dynamics, ref: tuple, atol: float, rtol: float,
+                 leader_gain: float = 0.0):
         if not dyn.model.exact_transport or dyn.model.v_max < math.inf:
             raise ValueError("the fused step is for single integrators without a speed limit")
+        if len(ref) != dyn.m:
+            raise ValueError(f"{len(ref)} reference offsets for {dyn.m} virtual coordinates")
         self.dyn = dyn
         self.n = dyn.n
-        self.ref1, self.ref2 = ref
+        self.m = dyn.m
+        self.ref = tuple(ref)
         self.atol, self.rtol = atol, rtol
-        self.neighbours = None   # callable t -> (d, S1, S2)
-        self.target = None       # callable t -> (p_hat, v_hat or None), for f = the target
-        self._f_cache = (None, None)
-        self._g_cache = (None, None)
+        self.neighbours = None   # callable t -> (d, S)
+        self.target = None       # callable t -> (p_hat, v_hat or None), for f_1 = the target
+        self.leader = None       # callable t -> w1_L(t), for a robot that hears a pinned target
+        self.leader_gain = leader_gain
+        self._cache = [(None, None)] * dyn.m  # (w_k, f_k(w_k)): a step starts where one ended
+        self._step = self._step2 if dyn.m == 2 else self._step_m
 
-    # Curve positions are reused: a step starts where the previous one ended.
-    def _f_pos(self, w1):
-        cw, cp = self._f_cache
-        if cw == w1:
-            return cp
-        p = self.dyn.f.jet(w1, _SCALAR)[0]
-        self._f_cache = (w1, p)
-        return p
+    # The two-behaviour names.
+    @property
+    def ref1(self) -> float:
+        return self.ref[0]
 
-    def _g_pos(self, w2):
-        cw, cp = self._g_cache
-        if cw == w2:
+    @property
+    def ref2(self) -> float:
+        return self.ref[1]
+
+    def _pos(self, q, w):
+        cw, cp = self._cache[q]
+        if cw == w:
             return cp
-        p = self.dyn.g.jet(w2, _SCALAR)[0]
-        self._g_cache = (w2, p)
+        p = self.dyn.curves[q].jet(w, _SCALAR)[0]
+        self._cache[q] = (w, p)
         return p
 
     def __call__(self, t: float, y: tuple, h: float):
+        return self._step(t, y, h)
+
+    def _sums(self, t):
+        """(d, S) from the neighbours callable, accepting the (d, S1, S2) form."""
+        d, *S = self.neighbours(t)
+        return d, (S[0] if len(S) == 1 else S)
+
+    def _step2(self, t: float, y: tuple, h: float):
+        """m = 2 with named scalars: the same arithmetic as _step_m, 2x faster on cheap curves."""
         dyn, n = self.dyn, self.n
-        s1, s2 = dyn.w1_speed, dyn.w2_speed
+        s1, s2 = dyn.speeds
         k = dyn.k
-        kc1, kc2 = dyn.kc1, dyn.kc2
+        kc1, kc2 = dyn.kc
+        f, g = dyn.curves
+        ref1, ref2 = self.ref
         half = 0.5 * h
         tm = t + half
-        tracking = dyn.f is None
+        tracking = f is None
+        v = None
         if tracking:
             p_hat, v_hat = self.target(tm)
             v = v_hat if dyn.target_feed_forward else None
-        d, S1, S2 = self.neighbours(tm)
+        d, (S1, S2) = self._sums(tm)
+        w_leader = self.leader(tm) if self.leader is not None else None
+        kcL = self.leader_gain
 
         # transport(h/2): w += w*' h/2, x += f(w1') - f(w1) + g(w2') - g(w2) (+ v h/2)
         x = list(y[:n])
         w1, w2 = y[n + 1], y[n + 2]
         w1a, w2a = w1 + s1 * half, w2 + s2 * half
-        g0 = self._g_pos(w2)
-        ga, dga, _ = dyn.g.jet(w2a, _SCALAR)
-        self._g_cache = (w2a, ga)
+        g0 = self._pos(1, w2)
+        ga, dga, _ = g.jet(w2a, _SCALAR)
+        self._cache[1] = (w2a, ga)
         if tracking:
             fa = p_hat
             dfa = (0.0, 0.0, 0.0)
             for j in range(n):
                 x[j] += ga[j] - g0[j] + (v[j] * half if v is not None else 0.0)
         else:
-            f0 = self._f_pos(w1)
-            fa, dfa, _ = dyn.f.jet(w1a, _SCALAR)
-            self._f_cache = (w1a, fa)
+            f0 = self._pos(0, w1)
+            fa, dfa, _ = f.jet(w1a, _SCALAR)
+            self._cache[0] = (w1a, fa)
             for j in range(n):
                 x[j] += fa[j] - f0[j] + ga[j] - g0[j]
 
@@ -92,6 +125,8 @@ class ScalarSplitStep:
         s11 = 1.0 + a * kc1 * d
         s22 = 1.0 + a * kc2 * d
         s12 = 0.0
+        if w_leader is not None:
+            s11 += a * kcL
         kt = [k[j] / (1.0 + a * k[j]) for j in range(n)]
         for j in range(n):
             r1 += kphi[j] * dfa[j]
@@ -99,8 +134,10 @@ class ScalarSplitStep:
             s11 += a * kt[j] * dfa[j] * dfa[j]
             s22 += a * kt[j] * dga[j] * dga[j]
             s12 += a * kt[j] * dfa[j] * dga[j]
-        r1 += -kc1 * (d * (w1a - self.ref1) - S1)
-        r2 += -kc2 * (d * (w2a - self.ref2) - S2)
+        r1 += -kc1 * (d * (w1a - ref1) - S1)
+        r2 += -kc2 * (d * (w2a - ref2) - S2)
+        if w_leader is not None:
+            r1 += -kcL * ((w1a - ref1) - w_leader)
         det = s11 * s22 - s12 * s12
 
         def solve(rx, rw1, rw2):
@@ -110,18 +147,19 @@ class ScalarSplitStep:
                 b2 += a * kt[j] * dga[j] * rx[j]
             d1 = (s22 * b1 - s12 * b2) / det
             d2 = (s11 * b2 - s12 * b1) / det
-            dx = [(rx[j] + a * k[j] * (dfa[j] * d1 + dga[j] * d2)) / (1.0 + a * k[j]) for j in range(n)]
+            dx = [(rx[j] + a * k[j] * (dfa[j] * d1 + dga[j] * d2)) / (1.0 + a * k[j])
+                  for j in range(n)]
             return dx, d1, d2
 
         k1x, k1w1, k1w2 = solve([-q for q in kphi], r1, r2)
         # stage 2 at y + h k1
         x1 = [x[j] + h * k1x[j] for j in range(n)]
         w11, w21 = w1a + h * k1w1, w2a + h * k1w2
-        g1, dg1, _ = dyn.g.jet(w21, _SCALAR)
+        g1, dg1, _ = g.jet(w21, _SCALAR)
         if tracking:
             f1, df1 = p_hat, (0.0, 0.0, 0.0)
         else:
-            f1, df1, _ = dyn.f.jet(w11, _SCALAR)
+            f1, df1, _ = f.jet(w11, _SCALAR)
         q1 = q2 = 0.0
         rx2 = []
         for j in range(n):
@@ -129,39 +167,189 @@ class ScalarSplitStep:
             q1 += kp * df1[j]
             q2 += kp * dg1[j]
             rx2.append(-kp - 2.0 * k1x[j])
-        q1 += -kc1 * (d * (w11 - self.ref1) - S1) - 2.0 * k1w1
-        q2 += -kc2 * (d * (w21 - self.ref2) - S2) - 2.0 * k1w2
+        c1 = -kc1 * (d * (w11 - ref1) - S1)
+        if w_leader is not None:
+            c1 = c1 - kcL * ((w11 - ref1) - w_leader)
+        q1 += c1 - 2.0 * k1w1
+        q2 += -kc2 * (d * (w21 - ref2) - S2) - 2.0 * k1w2
         k2x, k2w1, k2w2 = solve(rx2, q1, q2)
 
         xb = [x[j] + 1.5 * h * k1x[j] + 0.5 * h * k2x[j] for j in range(n)]
         w1b = w1a + 1.5 * h * k1w1 + 0.5 * h * k2w1
         w2b = w2a + 1.5 * h * k1w2 + 0.5 * h * k2w2
-        est = ([half * (k1x[j] + k2x[j]) for j in range(n)], half * (k1w1 + k2w1), half * (k1w2 + k2w2))
+        est_x = [half * (k1x[j] + k2x[j]) for j in range(n)]
+        e1, e2 = half * (k1w1 + k2w1), half * (k1w2 + k2w2)
 
         # error norm (Dynamics.step_error) at the midpoint state
-        e1, e2 = est[1], est[2]
         err2 = e1 * e1 + e2 * e2
         for j in range(n):
-            e_phi = est[0][j] - dfa[j] * e1 - dga[j] * e2
+            e_phi = est_x[j] - dfa[j] * e1 - dga[j] * e2
             err2 = max(err2, e_phi * e_phi)
         err = math.sqrt(err2) / (self.atol + self.rtol * math.sqrt(sum(p * p for p in phi)))
 
         # transport(h/2) from the relaxed state
         w1c, w2c = w1b + s1 * half, w2b + s2 * half
-        gb = dyn.g.jet(w2b, _SCALAR)[0]
-        gc = dyn.g.jet(w2c, _SCALAR)[0]
-        self._g_cache = (w2c, gc)
+        gb = g.jet(w2b, _SCALAR)[0]
+        gc = g.jet(w2c, _SCALAR)[0]
+        self._cache[1] = (w2c, gc)
         if tracking:
             for j in range(n):
                 xb[j] += gc[j] - gb[j] + (v[j] * half if v is not None else 0.0)
         else:
-            fb = dyn.f.jet(w1b, _SCALAR)[0]
-            fc = dyn.f.jet(w1c, _SCALAR)[0]
-            self._f_cache = (w1c, fc)
+            fb = f.jet(w1b, _SCALAR)[0]
+            fc = f.jet(w1c, _SCALAR)[0]
+            self._cache[0] = (w1c, fc)
             for j in range(n):
                 xb[j] += fc[j] - fb[j] + gc[j] - gb[j]
         theta = y[n]
-        y_mid = (*x, theta, w1a, w2a)
-        est_full = (*est[0], 0.0, est[1], est[2])
-        return (*xb, theta, w1c, w2c), est_full, y_mid, err
+        return (*xb, theta, w1c, w2c), (*est_x, 0.0, e1, e2), (*x, theta, w1a, w2a), err
 
+    def _step_m(self, t: float, y: tuple, h: float):
+        """Any m: loops over the behaviours and the m x m solve of dgvf.core.spd."""
+        dyn, n, m = self.dyn, self.n, self.m
+        curves, speeds, k, kc, ref = dyn.curves, dyn.speeds, dyn.k, dyn.kc, self.ref
+        half = 0.5 * h
+        tm = t + half
+        tracking = curves[0] is None
+        v = None
+        if tracking:
+            p_hat, v_hat = self.target(tm)
+            v = v_hat if dyn.target_feed_forward else None
+        d, S = self._sums(tm)
+        w_leader = self.leader(tm) if self.leader is not None else None
+        kc_leader = self.leader_gain
+
+        # transport(h/2): w += w*' h/2, x += sum_k f_k(w_k') - f_k(w_k) (+ v h/2)
+        x = list(y[:n])
+        w = y[n + 1:n + 1 + m]
+        wa = [w[q] + speeds[q] * half for q in range(m)]
+        pa, dpa = [None] * m, [None] * m
+        shift = None
+        for q in range(m):
+            if curves[q] is None:
+                pa[q], dpa[q] = p_hat, (0.0, 0.0, 0.0)
+                continue
+            p0 = self._pos(q, w[q])
+            pa[q], dpa[q], _ = curves[q].jet(wa[q], _SCALAR)
+            self._cache[q] = (wa[q], pa[q])
+            if shift is None:
+                shift = [pa[q][j] - p0[j] for j in range(n)]
+            else:
+                shift = [shift[j] + pa[q][j] - p0[j] for j in range(n)]
+        _add_shift(x, shift, v, half, tracking)
+
+        # relaxation at the midpoint state: F = (-K phi, sum_j k_j phi_j f_k,j' + c_k)
+        a = GAMMA * h
+        phi = []
+        for j in range(n):
+            p = x[j]
+            for q in range(m):
+                p = p - pa[q][j]
+            phi.append(p)
+        kphi = [k[j] * phi[j] for j in range(n)]
+        kt = [k[j] / (1.0 + a * k[j]) for j in range(n)]
+        r = [0.0] * m
+        Smat = [[0.0] * m for _ in range(m)]
+        for p in range(m):
+            Smat[p][p] = 1.0 + a * kc[p] * d
+        if w_leader is not None:
+            Smat[0][0] += a * kc_leader
+        for j in range(n):
+            akt = a * kt[j]
+            for p in range(m):
+                up = dpa[p][j]
+                r[p] += kphi[j] * up
+                Smat[p][p] += akt * up * up
+                for q in range(p):
+                    Smat[p][q] += akt * dpa[q][j] * up
+        for p in range(m):
+            r[p] += -kc[p] * (d * (wa[p] - ref[p]) - S[p])
+        if w_leader is not None:
+            r[0] += -kc_leader * ((wa[0] - ref[0]) - w_leader)
+        solve_w = spd_solver(Smat)
+
+        def solve(rx, rw):
+            b = list(rw)
+            for j in range(n):
+                akt = a * kt[j]
+                for p in range(m):
+                    b[p] += akt * dpa[p][j] * rx[j]
+            dw = solve_w(b)
+            dx = []
+            for j in range(n):
+                back = dpa[0][j] * dw[0]
+                for p in range(1, m):
+                    back = back + dpa[p][j] * dw[p]
+                dx.append((rx[j] + a * k[j] * back) / (1.0 + a * k[j]))
+            return dx, dw
+
+        k1x, k1w = solve([-q for q in kphi], r)
+        # stage 2 at y + h k1
+        x1 = [x[j] + h * k1x[j] for j in range(n)]
+        w1 = [wa[p] + h * k1w[p] for p in range(m)]
+        p1, dp1 = [None] * m, [None] * m
+        for q in range(m):
+            if curves[q] is None:
+                p1[q], dp1[q] = p_hat, (0.0, 0.0, 0.0)
+            else:
+                p1[q], dp1[q], _ = curves[q].jet(w1[q], _SCALAR)
+        rq = [0.0] * m
+        rx2 = []
+        for j in range(n):
+            e = x1[j]
+            for q in range(m):
+                e = e - p1[q][j]
+            kp = k[j] * e
+            for q in range(m):
+                rq[q] += kp * dp1[q][j]
+            rx2.append(-kp - 2.0 * k1x[j])
+        for p in range(m):
+            c = -kc[p] * (d * (w1[p] - ref[p]) - S[p])
+            if p == 0 and w_leader is not None:
+                c = c - kc_leader * ((w1[0] - ref[0]) - w_leader)
+            rq[p] += c - 2.0 * k1w[p]
+        k2x, k2w = solve(rx2, rq)
+
+        xb = [x[j] + 1.5 * h * k1x[j] + 0.5 * h * k2x[j] for j in range(n)]
+        wb = [wa[p] + 1.5 * h * k1w[p] + 0.5 * h * k2w[p] for p in range(m)]
+        est_x = [half * (k1x[j] + k2x[j]) for j in range(n)]
+        est_w = [half * (k1w[p] + k2w[p]) for p in range(m)]
+
+        # error norm (Dynamics.step_error) at the midpoint state
+        err2 = est_w[0] * est_w[0]
+        for p in range(1, m):
+            err2 = err2 + est_w[p] * est_w[p]
+        for j in range(n):
+            e_phi = est_x[j]
+            for p in range(m):
+                e_phi = e_phi - dpa[p][j] * est_w[p]
+            err2 = max(err2, e_phi * e_phi)
+        err = math.sqrt(err2) / (self.atol + self.rtol * math.sqrt(sum(p * p for p in phi)))
+
+        # transport(h/2) from the relaxed state
+        wc = [wb[p] + speeds[p] * half for p in range(m)]
+        shift = None
+        for q in range(m):
+            if curves[q] is None:
+                continue
+            pb = curves[q].jet(wb[q], _SCALAR)[0]
+            pc = curves[q].jet(wc[q], _SCALAR)[0]
+            self._cache[q] = (wc[q], pc)
+            if shift is None:
+                shift = [pc[j] - pb[j] for j in range(n)]
+            else:
+                shift = [shift[j] + pc[j] - pb[j] for j in range(n)]
+        _add_shift(xb, shift, v, half, tracking)
+        theta = y[n]
+        y_mid = (*x, theta, *wa)
+        return (*xb, theta, *wc), (*est_x, 0.0, *est_w), y_mid, err
+
+
+def _add_shift(x: list, shift: list, v, half: float, tracking: bool) -> None:
+    """x += shift (+ v h/2 for a tracked target with velocity feed-forward), in place."""
+    if tracking:
+        for j, s in enumerate(shift):
+            x[j] += s + (v[j] * half if v is not None else 0.0)
+    else:
+        for j, s in enumerate(shift):
+            x[j] += s

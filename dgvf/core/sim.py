@@ -2,7 +2,9 @@
 
 The reference for the distributed runtime: the same field (dgvf.core.field), models and integrator
 (dgvf.core.integrate) as the robot processes, with exact neighbour values. Arrays are one per state
-component, of shape (N,), robots numbered group by group so that a group is a slice.
+component (x_1..x_n, theta, w_1..w_m), of shape (N,), robots numbered group by group so that a
+group is a slice. Coordination runs over the graph's edges (undirected, or directed: only
+listeners are pulled), plus the pinned target's directed edges to the robots that hear it.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from dgvf.core import curves as cv
 from dgvf.core import metrics
 from dgvf.core.backend import array_backend
 from dgvf.core.estimation import TargetEstimator
-from dgvf.core.field import coordination_all
+from dgvf.core.field import coordination_all, coordination_directed, leader_coordination
 from dgvf.core.integrate import make_stepper
 from dgvf.core.scenario.build import Scenario
 
@@ -41,8 +43,7 @@ def merge_groups(scenario: Scenario) -> list[Block]:
     blocks: list[list] = []
     for g in scenario.groups:
         d = g.dynamics
-        key = (d.model, d.k, d.kc1, d.kc2, d.w1_speed, d.w2_speed, d.target_feed_forward,
-               d.f is None, g.tracking)
+        key = (d.model, d.k, d.kc, d.speeds, d.target_feed_forward, d.f is None, g.tracking)
         if blocks and blocks[-1][0] == key:
             blocks[-1][1].append(g)
         else:
@@ -52,29 +53,37 @@ def merge_groups(scenario: Scenario) -> list[Block]:
         d = groups[0].dynamics
         if len(groups) > 1:
             sizes = tuple(g.count for g in groups)
-            fs = [g.dynamics.f for g in groups]
-            f = fs[0] if all(fi == fs[0] for fi in fs) else cv.Stacked(tuple(fs), sizes)
-            gs = [g.dynamics.g for g in groups]
-            gg = gs[0] if all(gi == gs[0] for gi in gs) else cv.Stacked(tuple(gs), sizes)
-            d = replace(d, f=f, g=gg)
+            curves = []
+            for q in range(d.m):
+                cs = [g.dynamics.curves[q] for g in groups]
+                same = all(c == cs[0] for c in cs)
+                curves.append(cs[0] if same else cv.Stacked(tuple(cs), sizes))
+            d = replace(d, curves=tuple(curves))
         out.append(Block(slice(groups[0].start, groups[-1].stop), d, groups[0].tracking))
     return out
 
 
 @dataclass
 class SimResult:
+    """What a run recorded, at ``times``; m is the number of behaviours, E of edges."""
+
     scenario: Scenario
     times: np.ndarray                 # (T,)
     path_error: np.ndarray            # (T, N) |phi_i|   (or (T, 1) max only)
-    coord_error: np.ndarray           # (T, 2, E)        (or (T, 2, 1) max only)
-    speed_error: np.ndarray           # (T, 2, N)        (or (T, 2, 1))
+    coord_error: np.ndarray           # (T, m, E)        (or (T, m, 1) max only)
+    speed_error: np.ndarray           # (T, m, N)        (or (T, m, 1))
     positions: np.ndarray | None      # (T, N, n)
     target: np.ndarray | None         # (T, n) true target positions
     steps: int
     rejected: int
     wall_time: float
-    final_state: tuple = ()           # (x_1..x_n, theta, w1, w2) arrays at the end
+    final_state: tuple = ()           # (x_1..x_n, theta, w_1..w_m) arrays at the end
     extra: dict = field(default_factory=dict)
+    #: (T,) max_i |w1_i - w1*_i - w1_L(t)| over the robots, for a pinned target (else None)
+    leader_error: np.ndarray | None = None
+    #: (T, 2) distance (m) from the target to the robots' centroid and to the centroid of their
+    #: interception points f(w1_i) (the target's position for robots that track it), or None
+    target_distance: np.ndarray | None = None
 
     @property
     def path_max(self):
@@ -82,23 +91,45 @@ class SimResult:
 
     @property
     def coord_max(self):
-        return self.coord_error.max(axis=2).max(axis=1) if self.coord_error.shape[2] else \
+        """Max coordination error per sample, over coordinates, edges and the leader's edges."""
+        c = self.coord_error.max(axis=2).max(axis=1) if self.coord_error.shape[2] else \
             np.zeros(len(self.times))
+        return c if self.leader_error is None else np.maximum(c, self.leader_error)
 
     def summary(self) -> dict:
         s = self.scenario
         tol = s.spec.tolerances
-        ce = self.coord_error[-1].max(axis=1) if self.coord_error.shape[2] else np.zeros(2)
+        ce = self.coord_error[-1].max(axis=1) if self.coord_error.shape[2] else np.zeros(s.m)
+        extra = dict(self.extra)
+        extra["behaviours"] = list(s.behaviour_names)
+        if self.leader_error is not None:
+            extra["leader"] = {"robots": list(s.leader.robots), "kc": s.leader.kc,
+                               "error_max": float(self.leader_error[-1])}
+        if self.target_distance is not None:
+            extra["target"] = target_distances(self.times, self.target_distance)
         return metrics.summary(
             scenario=s.name, mode="sim", robots=s.count, sim_time=float(self.times[-1]),
             path_error_max=float(self.path_error[-1].max()),
-            coord_error_max=(float(ce[0]), float(ce[1])),
+            coord_error_max=tuple(float(c) for c in ce),
             speed_error_max=tuple(float(v) for v in self.speed_error[-1].max(axis=1)),
-            converged=metrics.converged_at(self.times, self.path_max, self.coord_max, tol.path, tol.coord),
+            converged=metrics.converged_at(self.times, self.path_max, self.coord_max, tol.path,
+                                           tol.coord),
             tolerances=(tol.path, tol.coord),
             integration={"steps": self.steps, "rejected": self.rejected,
                          "wall_time_s": round(self.wall_time, 3)},
-            **self.extra)
+            **extra)
+
+
+def target_distances(times: np.ndarray, distance: np.ndarray, samples: int = 11) -> dict:
+    """The summary's view of the target against the formation's centre: final and over time."""
+    picks = sorted({int(np.argmin(np.abs(times - tt)))
+                    for tt in np.linspace(times[0], times[-1], samples)})
+    return {
+        "distance_to_centroid_m": float(distance[-1, 0]),
+        "distance_to_f_centroid_m": float(distance[-1, 1]),
+        "over_time": [{"t": round(float(times[j]), 6), "centroid_m": float(distance[j, 0]),
+                       "f_centroid_m": float(distance[j, 1])} for j in picks],
+    }
 
 
 class Simulation:
@@ -107,15 +138,21 @@ class Simulation:
     def __init__(self, scenario: Scenario):
         self.s = scenario
         self.xp = array_backend()
-        n, N = scenario.n, scenario.count
-        init = np.array([scenario.initial_state(i) for i in range(N)], dtype=float)  # (N, n+3)
-        self.y = tuple(np.ascontiguousarray(init[:, j]) for j in range(n + 3))
+        n, N, m = scenario.n, scenario.count, scenario.m
+        init = np.array([scenario.initial_state(i) for i in range(N)], dtype=float)  # (N, n+1+m)
+        self.y = tuple(np.ascontiguousarray(init[:, j]) for j in range(n + 1 + m))
         edges = scenario.graph.edges
-        self.ea = np.array([e[0] for e in edges], dtype=np.intp)
-        self.eb = np.array([e[1] for e in edges], dtype=np.intp)
+        self.directed = scenario.graph.directed
+        self.ea = np.array([e[0] for e in edges], dtype=np.intp)  # directed: sources
+        self.eb = np.array([e[1] for e in edges], dtype=np.intp)  # directed: listeners
         self.degree = np.array([scenario.graph.degree(i) for i in range(N)], dtype=float)
-        self.ref1 = np.array(scenario.w1_ref)
-        self.ref2 = np.array(scenario.w2_ref)
+        self.refs = tuple(np.array(ref) for ref in scenario.w_ref)
+        self.ref1, self.ref2 = self.refs[0], self.refs[1]
+        self.kc = scenario.kc
+        self.leader = scenario.leader
+        # kc_L for the robots that hear a pinned target, 0 for the others
+        self.leader_gain = None if self.leader is None else \
+            np.array([scenario.leader_gain(i) for i in range(N)])
         self.blocks = merge_groups(scenario)
         self.slices = [b.slice for b in self.blocks]
         # Split ROS2 when every robot is a single integrator; Dormand-Prince otherwise.
@@ -134,7 +171,8 @@ class Simulation:
     # --- target measurements ----------------------------------------------------------------------
 
     def measure_target(self, t: float) -> None:
-        """Feed the estimator every target sample taken by time t (the target's rate, not the tick's)."""
+        """Feed the estimator every target sample taken by time t (the target's rate, not the
+        tick's)."""
         if self.estimator is None:
             return
         std = self.s.spec.target.noise_std
@@ -160,7 +198,7 @@ class Simulation:
             return self.estimator.estimate(t)
         return self.estimator.latest(), None
 
-    # --- right-hand sides --------------------------------------------------------------------------
+    # --- right-hand sides ------------------------------------------------------------------------
 
     def _blocks(self, y):
         for b in self.blocks:
@@ -177,19 +215,27 @@ class Simulation:
                 out[j, sl] = c
         return tuple(out)
 
-    def coordination(self, y):
-        n = self.s.n
-        g = self.s.spec.gains
-        return (coordination_all(y[n + 1], self.ref1, self.ea, self.eb, g.kc1),
-                coordination_all(y[n + 2], self.ref2, self.ea, self.eb, g.kc2))
+    def coordination(self, t, y):
+        """The m coordination terms of every robot at time t: graph edges and the leader's."""
+        w0 = self.s.n + 1
+        if self.directed:
+            c = [coordination_directed(y[w0 + q], self.refs[q], self.ea, self.eb, kc)
+                 for q, kc in enumerate(self.kc)]
+        else:
+            c = [coordination_all(y[w0 + q], self.refs[q], self.ea, self.eb, kc)
+                 for q, kc in enumerate(self.kc)]
+        if self.leader is not None:
+            c[0] = c[0] + leader_coordination(y[w0], self.refs[0], self.leader.parameter(t),
+                                              self.leader_gain)
+        return tuple(c)
 
     def rates(self, t, y):
         """The relaxation part (split ROS2) or the full derivative (Dormand-Prince)."""
-        c1, c2 = self.coordination(y)
+        c = self.coordination(t, y)
         parts, aux = [], []
         for g, sl, ys in self._blocks(y):
             rates = g.dynamics.relaxation_rates if self.implicit else g.dynamics.rates
-            F, fld = rates(ys, c1[sl], c2[sl], self._target_for(g, t), self.xp)
+            F, fld = rates(ys, tuple(ck[sl] for ck in c), self._target_for(g, t), self.xp)
             parts.append(F)
             aux.append(fld)
         return self._gather(parts), aux
@@ -200,7 +246,9 @@ class Simulation:
         return self._gather(parts)
 
     def solver(self, y, aux, a):
-        solves = [g.dynamics.solver(fld, self.degree[sl], a, self.xp)
+        lg = self.leader_gain
+        solves = [g.dynamics.solver(fld, self.degree[sl], a, self.xp,
+                                    leader_gain=None if lg is None else lg[sl])
                   for (g, sl, _), fld in zip(self._blocks(y), aux, strict=True)]
 
         def solve(r):
@@ -216,27 +264,55 @@ class Simulation:
             worst = max(worst, float(np.max(e)))
         return worst
 
-    # --- observation -------------------------------------------------------------------------------
+    # --- observation -----------------------------------------------------------------------------
 
     def observe(self, t, y):
-        """Path errors (true target), coordination errors per edge, speed errors per robot."""
-        n = self.s.n
+        """Path errors (true target), coordination errors per coordinate and edge, speed errors
+        per coordinate and robot."""
+        n, m = self.s.n, self.s.m
         p_true = self.motion.position(t) if (self.motion is not None and self.estimator) else None
-        c1, c2 = self.coordination(y)
-        phi, dw1, dw2 = [], [], []
+        coord = self.coordination(t, y)
+        phi, dw = [], [[] for _ in range(m)]
         for g, sl, ys in self._blocks(y):
             target_true = (p_true, None) if g.tracking is not None else None
             fld = g.dynamics.field(ys, target_true, self.xp)
             phi.append(np.sqrt(sum(np.asarray(c) ** 2 for c in fld.phi)))
-            F, _ = g.dynamics.rates(ys, c1[sl], c2[sl], self._target_for(g, t), self.xp)
-            dw1.append(F[n + 1] + np.zeros(sl.stop - sl.start))
-            dw2.append(F[n + 2] + np.zeros(sl.stop - sl.start))
-        w1, w2 = y[n + 1], y[n + 2]
-        ce1 = np.abs((w1[self.ea] - self.ref1[self.ea]) - (w1[self.eb] - self.ref1[self.eb]))
-        ce2 = np.abs((w2[self.ea] - self.ref2[self.ea]) - (w2[self.eb] - self.ref2[self.eb]))
-        sp = self.s.spec.speeds
-        speed = np.stack([np.abs(np.concatenate(dw1) - sp.w1), np.abs(np.concatenate(dw2) - sp.w2)])
-        return np.concatenate(phi), np.stack([ce1, ce2]), speed
+            F, _ = g.dynamics.rates(ys, tuple(ck[sl] for ck in coord), self._target_for(g, t),
+                                    self.xp)
+            for q in range(m):
+                dw[q].append(F[n + 1 + q] + np.zeros(sl.stop - sl.start))
+        ce = []
+        for q in range(m):
+            w, ref = y[n + 1 + q], self.refs[q]
+            ce.append(np.abs((w[self.ea] - ref[self.ea]) - (w[self.eb] - ref[self.eb])))
+        speeds = self.s.speeds
+        speed = np.stack([np.abs(np.concatenate(dw[q]) - speeds[q]) for q in range(m)])
+        return np.concatenate(phi), np.stack(ce), speed
+
+    def leader_error(self, t, y) -> float | None:
+        """max_i |w1_i - w1*_i - w1_L(t)|: how far the fleet's w1 is from the pinned target's."""
+        if self.leader is None:
+            return None
+        return float(np.max(np.abs((y[self.s.n + 1] - self.ref1) - self.leader.parameter(t))))
+
+    def target_distance(self, t, y) -> tuple[float, float] | None:
+        """Distances (m) from the true target to the robots' centroid and to the centroid of their
+        interception points f(w1_i) (the target itself for robots that track it)."""
+        if self.motion is None:
+            return None
+        n = self.s.n
+        p = np.array(self.motion.position(t)[:n])
+        centroid = np.array([np.mean(c) for c in y[:n]])
+        f_sum = np.zeros(n)
+        for g, sl, ys in self._blocks(y):
+            count = sl.stop - sl.start
+            if g.dynamics.f is None:
+                f_sum += count * p
+            else:
+                pos = g.dynamics.f.jet(ys[n + 1], self.xp)[0][:n]
+                f_sum += np.array([np.sum(np.broadcast_to(c, (count,))) for c in pos])
+        return (float(np.linalg.norm(p - centroid)),
+                float(np.linalg.norm(p - f_sum / self.s.count)))
 
 
 def simulate(scenario: Scenario, duration: float | None = None, full_record: bool | None = None,
@@ -250,12 +326,18 @@ def simulate(scenario: Scenario, duration: float | None = None, full_record: boo
     N, n = scenario.count, scenario.n
     full = N <= 2000 if full_record is None else full_record
     dt_rec = 1.0 / ig.record_hz
-    n_rec = int(math.floor(T / dt_rec + 1e-9))
+    n_rec = math.floor(T / dt_rec + 1e-9)
+    m = scenario.m
     times, paths, coords, speeds, positions, targets = [], [], [], [], [], []
+    leader_errors, distances = [], []
 
     def record(t, y):
         phi, ce, sp = sim.observe(t, y)
         times.append(t)
+        if sim.leader is not None:
+            leader_errors.append(sim.leader_error(t, y))
+        if sim.motion is not None:
+            distances.append(sim.target_distance(t, y))
         if full:
             paths.append(phi)
             coords.append(ce)
@@ -263,7 +345,7 @@ def simulate(scenario: Scenario, duration: float | None = None, full_record: boo
             positions.append(np.stack(y[:n], axis=1).copy())
         else:
             paths.append(phi.max(keepdims=True))
-            coords.append(ce.max(axis=1, keepdims=True) if ce.shape[1] else np.zeros((2, 1)))
+            coords.append(ce.max(axis=1, keepdims=True) if ce.shape[1] else np.zeros((m, 1)))
             speeds.append(sp.max(axis=1, keepdims=True))
         if sim.motion is not None:
             targets.append(sim.motion.position(t))
@@ -293,4 +375,6 @@ def simulate(scenario: Scenario, duration: float | None = None, full_record: boo
     return SimResult(scenario, np.array(times), np.array(paths), np.array(coords), np.array(speeds),
                      np.array(positions) if full else None,
                      np.array(targets) if targets else None, stepper.steps, stepper.rejected, wall,
-                     final_state=y)
+                     final_state=y,
+                     leader_error=np.array(leader_errors) if leader_errors else None,
+                     target_distance=np.array(distances) if distances else None)

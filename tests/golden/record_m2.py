@@ -2,8 +2,9 @@
 
     python tests/golden/record_m2.py        # writes tests/golden/m2.json
 
-Run once on the code before the m-behaviour generalisation (commit 80e7e7f); tests/test_golden_m2.py
-compares the current code against the file. It records, for each case, the `dgvf sim` summary
+Run once on the code before the m-behaviour generalisation (commit 80e7e7f; since then only the
+Dynamics constructor call is ported to the m-behaviour form); tests/test_golden_m2.py compares the
+current code against the file. It records, for each case, the `dgvf sim` summary
 (without the wall time), the final state and SHA-256 digests of every recorded array; and the
 outputs of the scalar building blocks (field, split and Dormand-Prince steps, the robot process's
 fused step) on seeded inputs. Floats are stored with repr, which round-trips exactly.
@@ -126,7 +127,8 @@ def scalar_cases() -> list[dict]:
                                else Polynomial((0.0, 1.0), (0.0, 0.0, 0.3)))
         k = tuple(rng.uniform(0.3, 3.0) for _ in range(n))
         kc = rng.uniform(0.0, 5.0)
-        dyn = Dynamics(n, model, fcurve, g, k, kc, 0.5 * kc, rng.uniform(-2, 2), rng.uniform(-2, 2),
+        speeds = (rng.uniform(-2, 2), rng.uniform(-2, 2))
+        dyn = Dynamics(n, model, (fcurve, g), k, (kc, 0.5 * kc), speeds,
                        target_feed_forward=tracking and c % 8 == 3)
         y = tuple(rng.uniform(-3, 3) for _ in range(n + 3))
         ref = (rng.uniform(-1, 1), rng.uniform(-1, 1))

@@ -6,6 +6,7 @@ before anything starts. Built-in scenarios are addressed by name (``paper-enclos
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 import re
@@ -81,7 +82,7 @@ def _apply_override(raw: dict, item: str, source: str) -> None:
         parts.append(m.group(1))
         parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
     node = raw
-    for here, nxt in zip(parts, parts[1:]):
+    for here, nxt in itertools.pairwise(parts):
         try:
             if isinstance(here, int):
                 node = node[here]
@@ -147,6 +148,30 @@ class GroupPlan:
         return self.stop - self.start
 
 
+@dataclass(frozen=True)
+class Leader:
+    """A pinned target: the virtual leader of the w1 consensus (target.leader).
+
+    Its path is known, p_T(t) = f(w1_L(t)) with w1_L(t) = start + rate t (rate = w1*'); robot i in
+    ``robots`` hears it as a directed edge and adds -kc (w1_i - w1*_i - w1_L(t)) to its w1
+    consensus (dgvf.core.field.leader_coordination; the leader's offset is 0). With every robot
+    reached from the leader (checked), w1_i - w1*_i -> w1_L(t): each robot's f(w1_i) is the target's
+    position shifted along f by its offset w1*_i.
+    """
+
+    robots: tuple[int, ...]
+    kc: float
+    start: float
+    rate: float
+
+    def parameter(self, t: float) -> float:
+        """w1_L(t), the target's own path parameter at simulated time t (s)."""
+        return self.start + self.rate * t
+
+    def hears(self, i: int) -> bool:
+        return i in self.robots
+
+
 @dataclass
 class Scenario:
     spec: sc.ScenarioSpec
@@ -155,8 +180,9 @@ class Scenario:
     n: int
     groups: list[GroupPlan]
     graph: gr.Graph
-    w1_ref: list[float]
-    w2_ref: list[float]
+    #: reference configuration w*_k,i: w_ref[k][i] for coordinate k = 0..m-1 (w1, w2, w3, ...)
+    w_ref: tuple[list[float], ...]
+    leader: Leader | None = None
     _initial: list = field(default_factory=list, repr=False)
 
     @property
@@ -166,6 +192,34 @@ class Scenario:
     @property
     def count(self) -> int:
         return self.groups[-1].stop
+
+    @property
+    def m(self) -> int:
+        """Number of behaviours (virtual coordinates per robot)."""
+        return len(self.w_ref)
+
+    @property
+    def w1_ref(self) -> list[float]:
+        return self.w_ref[0]
+
+    @property
+    def w2_ref(self) -> list[float]:
+        return self.w_ref[1]
+
+    @property
+    def speeds(self) -> tuple[float, ...]:
+        """Desired parametric speeds (w_1*', ..., w_m*'), 1/s."""
+        return (self.spec.speeds.w1, self.spec.speeds.w2, *(b.speed for b in self.spec.behaviours))
+
+    @property
+    def kc(self) -> tuple[float, ...]:
+        """Consensus gains (kc_1, ..., kc_m)."""
+        return (self.spec.gains.kc1, self.spec.gains.kc2, *(b.kc for b in self.spec.behaviours))
+
+    @property
+    def behaviour_names(self) -> tuple[str, ...]:
+        """("interception", "orbit", then the [[behaviours]] names): what w_1..w_m drive."""
+        return ("interception", "orbit", *(b.name for b in self.spec.behaviours))
 
     @property
     def tracks_target(self) -> bool:
@@ -182,15 +236,23 @@ class Scenario:
         g = self.group_of(i)
         d = g.dynamics
         k = i - g.start
-        return Dynamics(d.n, d.model, d.f.select(k) if d.f is not None else None, d.g.select(k),
-                        d.k, d.kc1, d.kc2, d.w1_speed, d.w2_speed, d.target_feed_forward)
+        curves = tuple(c.select(k) if c is not None else None for c in d.curves)
+        return Dynamics(d.n, d.model, curves, d.k, d.kc, d.speeds, d.target_feed_forward)
 
-    def delta(self, i: int, j: int) -> tuple[float, float]:
-        """Desired differences (Delta1_ij, Delta2_ij) = w*_i - w*_j."""
-        return self.w1_ref[i] - self.w1_ref[j], self.w2_ref[i] - self.w2_ref[j]
+    def references(self, i: int) -> tuple[float, ...]:
+        """Robot i's reference offsets (w*_1,i, ..., w*_m,i)."""
+        return tuple(ref[i] for ref in self.w_ref)
+
+    def delta(self, i: int, j: int) -> tuple[float, ...]:
+        """Desired differences (Delta_1,ij, ..., Delta_m,ij) = w*_i - w*_j."""
+        return tuple(ref[i] - ref[j] for ref in self.w_ref)
+
+    def leader_gain(self, i: int) -> float:
+        """kc_L if robot i hears a pinned target, else 0."""
+        return self.leader.kc if self.leader is not None and self.leader.hears(i) else 0.0
 
     def initial_state(self, i: int) -> tuple:
-        """(x_1..x_n, theta, w1, w2) of robot i at t = 0 (seeded: the same in every process)."""
+        """(x_1..x_n, theta, w_1..w_m) of robot i at t = 0 (seeded: the same in every process)."""
         return _initial_state(self, i)
 
     @cached_property
@@ -223,7 +285,11 @@ class _Builder:
                 self.fail(f"parameters.{name}", "parameter names must be identifiers other than "
                           "function names, pi, e and the variables s, i, k, n, N")
         self._check_interception(spec.interception, "interception", required=True)
-        groups, w1_ref, w2_ref = [], [], []
+        behaviour_index = self._check_behaviours()
+        kc = (spec.gains.kc1, spec.gains.kc2, *(b.kc for b in spec.behaviours))
+        speeds = (spec.speeds.w1, spec.speeds.w2, *(b.speed for b in spec.behaviours))
+        m = len(kc)
+        groups, w_ref = [], tuple([] for _ in range(m))
         start = 0
         names = set()
         total = sum(g.count for g in spec.groups)
@@ -232,13 +298,29 @@ class _Builder:
             if g.name in names:
                 self.fail(f"{key}.name", f"duplicate group name {g.name!r}")
             names.add(g.name)
+            for bname in g.behaviours:
+                if bname not in behaviour_index:
+                    known = ", ".join(behaviour_index) or "none"
+                    self.fail(f"{key}.behaviours.{bname}",
+                              f"no behaviour named {bname!r} in [[behaviours]] (defined: {known})")
             stop = start + g.count
             inter = g.interception or spec.interception
             ikey = f"{key}.interception" if g.interception else "interception"
             if g.interception:
                 self._check_interception(g.interception, ikey, required=True)
             f = self.curve(inter.curve, f"{ikey}.curve", g.count) if inter.curve else None
-            gcurve = self.curve(g.orbit, f"{key}.orbit", g.count)
+            curves = [f, self.curve(g.orbit, f"{key}.orbit", g.count)]
+            for bi, b in enumerate(spec.behaviours):
+                own = g.behaviours.get(b.name)
+                if own is not None and own.curve is not None:
+                    curves.append(self.curve(own.curve, f"{key}.behaviours.{b.name}.curve",
+                                             g.count))
+                elif b.curve is not None:
+                    curves.append(self.curve(b.curve, f"behaviours[{bi}].curve", g.count))
+                else:
+                    self.fail(f"{key}.behaviours.{b.name}.curve",
+                              f"behaviour {b.name!r} has no curve for group {g.name!r}: give "
+                              f"behaviours[{bi}].curve (every group) or this key")
             robot = g.robot or spec.robot
             model = self.model(robot, f"{key}.robot" if g.robot else "robot")
             kk = self.gains_k(g.k if g.k is not None else spec.gains.k,
@@ -247,22 +329,89 @@ class _Builder:
             if tracking is not None and spec.target is None:
                 self.fail(f"{ikey}.target", "the interception follows the target, but the scenario "
                           "has no [target] section")
-            dyn = Dynamics(self.n, model, f, gcurve, kk, spec.gains.kc1, spec.gains.kc2,
-                           spec.speeds.w1, spec.speeds.w2,
+            dyn = Dynamics(self.n, model, tuple(curves), kk, kc, speeds,
                            target_feed_forward=bool(tracking and tracking.feed_forward))
             groups.append(GroupPlan(g.name, gi, start, stop, dyn, tracking))
             for k in range(g.count):
                 i = start + k
-                w1_ref.append(self.per_robot(g.w1_offset, f"{key}.w1_offset", i, k, g.count, total))
-                w2_ref.append(self.per_robot(g.w2_offset, f"{key}.w2_offset", i, k, g.count, total))
+                for q, offset in ((0, g.w1_offset), (1, g.w2_offset)):
+                    w_ref[q].append(self.per_robot(offset, f"{key}.w{q + 1}_offset", i, k, g.count,
+                                                   total))
+                for bi, b in enumerate(spec.behaviours):
+                    own = g.behaviours.get(b.name)
+                    if own is not None and own.offset is not None:
+                        value = self.per_robot(own.offset, f"{key}.behaviours.{b.name}.offset",
+                                               i, k, g.count, total)
+                    else:
+                        value = self.fleet_value(b.offset, f"behaviours[{bi}].offset",
+                                                 i, k, g.count, total)
+                    w_ref[2 + bi].append(value)
             start = stop
         graph = self.graph(spec.graph, total)
-        scenario = Scenario(spec, self.source, self.base_dir, self.n, groups, graph, w1_ref, w2_ref)
+        scenario = Scenario(spec, self.source, self.base_dir, self.n, groups, graph, w_ref)
         self._check_initial(scenario)
         self._check_faults(total)
         if spec.target is not None:
             _ = scenario.target_motion  # builds and checks the motion (and reads a replay file)
+            scenario.leader = self._leader(scenario)
         return scenario
+
+    def _check_behaviours(self) -> dict[str, int]:
+        """Names of [[behaviours]] (k = 3, 4, ...) are unique; returns name -> index."""
+        index = {}
+        for bi, b in enumerate(self.spec.behaviours):
+            if b.name in index:
+                self.fail(f"behaviours[{bi}].name", f"duplicate behaviour name {b.name!r}")
+            if b.name in ("interception", "orbit"):
+                self.fail(f"behaviours[{bi}].name", f"{b.name!r} is the name of behaviour "
+                          f"{1 if b.name == 'interception' else 2} ([interception], groups' orbit)")
+            index[b.name] = bi
+        return index
+
+    def _leader(self, scenario: Scenario) -> Leader | None:
+        """Validate target.leader: a known path that is f itself, advancing at w1*', heard by
+        robots from which every robot can be reached (a directed spanning tree rooted at it)."""
+        spec = self.spec
+        lead = spec.target.leader
+        if lead is False:
+            return None
+        lead = sc.Leader() if lead is True else lead
+        motion = spec.target.motion
+        if not isinstance(motion, sc.PathMotion):
+            self.fail("target.motion", "a pinned target (target.leader) needs its path known: "
+                      "motion = { type = \"path\", curve, rate, start }, with curve = "
+                      "interception.curve and rate = speeds.w1")
+        for gi, g in enumerate(spec.groups):
+            inter = g.interception or spec.interception
+            key = f"groups[{gi}].interception" if g.interception else "interception"
+            if inter.curve is None:
+                self.fail(f"{key}.target", "a pinned target (target.leader) is followed through "
+                          "its parameter w1_L, so f must be its path (interception.curve), not "
+                          "its measured position; or set target.leader = false")
+            if inter.curve != motion.curve:
+                self.fail("target.motion.curve", f"differs from {key}.curve: a pinned target moves "
+                          "on f itself (the leader's parameter w1_L is a point of f)")
+        if motion.rate != spec.speeds.w1:
+            self.fail("target.motion.rate", f"{motion.rate:g} differs from speeds.w1 = "
+                      f"{spec.speeds.w1:g}: a pinned target's parameter must advance at w1*'")
+        total = scenario.count
+        robots = tuple(range(total)) if lead.robots is None else tuple(lead.robots)
+        if not robots:
+            self.fail("target.leader.robots", "give at least one robot that hears the target")
+        for r in robots:
+            if r >= total:
+                self.fail("target.leader.robots", f"robot {r} does not exist (0..{total - 1})")
+        if len(set(robots)) != len(robots):
+            self.fail("target.leader.robots", "a robot is listed twice")
+        missing = sorted(set(range(total)) - scenario.graph.reached_from(robots))
+        if missing:
+            self.fail("target.leader.robots",
+                      f"robots {gr.format_ids(missing)} cannot be reached from the leader (the "
+                      f"pinned target) through the robots that hear it: consensus on w1 needs a "
+                      f"directed spanning tree rooted at the leader; add them here or add graph "
+                      f"edges")
+        kc = spec.gains.kc1 if lead.kc is None else lead.kc
+        return Leader(tuple(sorted(robots)), float(kc), float(motion.start), float(motion.rate))
 
     def _check_interception(self, inter: sc.Interception, key: str, required: bool):
         if (inter.curve is None) == (inter.target is None):
@@ -287,7 +436,8 @@ class _Builder:
     def curve(self, spec, key: str, count: int) -> cv.Curve:
         base = self._family(spec, key, count)
         if spec.offset is not None or spec.scale != 1.0 or spec.yaw or spec.pitch or spec.roll:
-            offset = self.vec3(spec.offset, f"{key}.offset") if spec.offset is not None else (0.0,) * 3
+            offset = (self.vec3(spec.offset, f"{key}.offset") if spec.offset is not None
+                      else (0.0,) * 3)
             base = cv.Transformed(base, cv.rotation_matrix(spec.yaw, spec.pitch, spec.roll),
                                   spec.scale, offset)
         if self.n == 2 and not base.planar:
@@ -313,8 +463,10 @@ class _Builder:
             return cv.Constant(self.vec3(spec.point, f"{key}.point"))
         if isinstance(spec, sc.PointsCurve):
             if len(spec.points) != count:
-                self.fail(f"{key}.points", f"{len(spec.points)} points for a group of {count} robots")
-            return cv.Points(tuple(self.vec3(p, f"{key}.points[{j}]") for j, p in enumerate(spec.points)))
+                self.fail(f"{key}.points",
+                          f"{len(spec.points)} points for a group of {count} robots")
+            return cv.Points(tuple(self.vec3(p, f"{key}.points[{j}]")
+                                   for j, p in enumerate(spec.points)))
         if isinstance(spec, sc.TextCurve):
             chars = [c for c in spec.text if c != " "]
             counts = spec.counts
@@ -324,7 +476,8 @@ class _Builder:
                               "of more than one character")
                 counts = [count]
             if sum(counts) != count:
-                self.fail(f"{key}.counts", f"counts add up to {sum(counts)}, the group has {count} robots")
+                self.fail(f"{key}.counts",
+                          f"counts add up to {sum(counts)}, the group has {count} robots")
             try:
                 pts = (text_points(spec.text, counts, spec.height, spec.spacing) if len(chars) > 1
                        else glyph_points(chars[0], count, spec.height))
@@ -385,25 +538,31 @@ class _Builder:
     def per_robot(self, value, key: str, i: int, k: int, n: int, total: int) -> float:
         return per_robot_value(value, key, i, k, n, total, self.spec.seed, self.params, self.source)
 
+    def fleet_value(self, value, key: str, i: int, k: int, n: int, total: int) -> float:
+        """A per-robot value given for the whole fleet: a list holds one value per robot."""
+        return fleet_value(value, key, i, k, n, total, self.spec.seed, self.params, self.source)
+
     def graph(self, spec, total: int) -> gr.Graph:
+        directed = spec.directed
         try:
             if isinstance(spec, sc.RingGraph):
-                return gr.ring(total)
+                return gr.ring(total, directed)
             if isinstance(spec, sc.PathGraph):
-                return gr.path(total)
+                return gr.path(total, directed)
             if isinstance(spec, sc.CompleteGraph):
-                return gr.complete(total)
+                return gr.complete(total, directed)
             if isinstance(spec, sc.StarGraph):
                 if spec.center >= total:
-                    self.fail("graph.center", f"robot {spec.center} does not exist (0..{total - 1})")
-                return gr.star(total, spec.center)
+                    self.fail("graph.center",
+                              f"robot {spec.center} does not exist (0..{total - 1})")
+                return gr.star(total, spec.center, directed)
             if isinstance(spec, sc.CirculantGraph):
-                return gr.circulant(total, spec.offsets)
+                return gr.circulant(total, spec.offsets, directed)
             if isinstance(spec, sc.EdgesGraph):
-                return gr.Graph(total, tuple((e[0], e[1]) for e in spec.edges))
+                return gr.Graph(total, tuple((e[0], e[1]) for e in spec.edges), directed)
             if isinstance(spec, sc.RandomGraph):
                 seed = spec.seed if spec.seed is not None else self.spec.seed
-                return gr.random_connected(total, spec.probability, seed)
+                return gr.random_connected(total, spec.probability, seed, directed)
         except gr.GraphError as e:
             self.fail("graph", str(e))
         raise AssertionError(spec)
@@ -421,7 +580,8 @@ class _Builder:
             vecs = pos.box if isinstance(pos, sc.Box) else (pos or [])
             for j, v in enumerate(vecs):
                 if len(v) != self.n:
-                    self.fail(f"{key}.position[{j}]" if not isinstance(pos, sc.Box) else f"{key}.position.box",
+                    self.fail(f"{key}.position[{j}]" if not isinstance(pos, sc.Box)
+                              else f"{key}.position.box",
                               f"{len(v)} coordinates in a {self.n}D scenario")
         for i in range(scenario.count):
             _initial_state(scenario, i)
@@ -441,9 +601,11 @@ class _Builder:
             key = "faults" if j == 0 else f"faults.links[{j - 1}]"
             if link.loss is not None and link.loss_gemodel is not None:
                 self.fail(key, "give `loss` or `loss_gemodel`, not both")
-            if link.reorder is not None and link.reorder.percent > 0 and (
-                    link.delay is None or link.delay.time_ms == 0) and (f.delay is None or f.delay.time_ms == 0):
-                self.fail(f"{key}.reorder", "reordering needs a delay (as in netem): set delay.time_ms")
+            no_delay = (link.delay is None or link.delay.time_ms == 0) and (
+                f.delay is None or f.delay.time_ms == 0)
+            if link.reorder is not None and link.reorder.percent > 0 and no_delay:
+                self.fail(f"{key}.reorder",
+                          "reordering needs a delay (as in netem): set delay.time_ms")
 
 
 def per_robot_value(value, key: str, i: int, k: int, n: int, total: int, seed: int,
@@ -464,6 +626,16 @@ def per_robot_value(value, key: str, i: int, k: int, n: int, total: int, seed: i
             raise ScenarioError(source, f"{key}.range", f"lower end {lo} is above upper end {hi}")
         return random.Random(f"{seed}/{key}/{i}").uniform(lo, hi)
     return float(value)
+
+
+def fleet_value(value, key: str, i: int, k: int, n: int, total: int, seed: int,
+                params: dict, source: str) -> float:
+    """As per_robot_value, but a list has one value per robot of the fleet (robot i's is [i])."""
+    if isinstance(value, list):
+        if len(value) != total:
+            raise ScenarioError(source, key, f"{len(value)} values for a fleet of {total} robots")
+        return float(value[i])
+    return per_robot_value(value, key, i, k, n, total, seed, params, source)
 
 
 def _merged_initial(spec: sc.ScenarioSpec, gi: int) -> sc.Initial:
@@ -497,4 +669,8 @@ def _initial_state(s: Scenario, i: int) -> tuple:
                                dict(s.spec.parameters), s.source)
 
     heading = ini.heading if ini.heading is not None else sc.Range(range=[-math.pi, math.pi])
-    return (*x, value(heading, "heading", 0.0), value(ini.w1, "w1", 0.0), value(ini.w2, "w2", 0.0))
+    extra = tuple(fleet_value(b.initial, f"behaviours[{bi}].initial", i, k, g.count, s.count,
+                              s.spec.seed, dict(s.spec.parameters), s.source)
+                  for bi, b in enumerate(s.spec.behaviours))
+    return (*x, value(heading, "heading", 0.0), value(ini.w1, "w1", 0.0), value(ini.w2, "w2", 0.0),
+            *extra)

@@ -1,10 +1,14 @@
 """`dgvf check`: what a scenario implies before it runs, and warnings about its numbers.
 
-The estimates follow from the field's structure (dgvf.core.field):
-- stiffness: the path error decays at up to k (1 + |f'|^2 + |g'|^2); an explicit step must stay
+The estimates follow from the field's structure (dgvf.core.field), for m behaviours f_k:
+- stiffness: the path error decays at up to k (1 + sum_k |f_k'|^2); an explicit step must stay
   below ~3.3 / that rate (Dormand-Prince, used for fleets with unicycles);
-- coordination on the path runs at about kc lambda_2 / (1 + |f'|^2 + |g'|^2) (the field pulls
-  w back to the robot), which sets how long consensus takes;
+- coordination on the path runs at about kc_k lambda_2 / (1 + sum_k |f_k'|^2) (the field pulls
+  w back to the robot), which sets how long consensus takes; lambda_2 is the smallest nonzero
+  real part of the Laplacian's eigenvalues (directed graphs too), and with a pinned target w1
+  locks on it at about the smallest eigenvalue of kc1 L + kc_L H (H: the robots that hear it)
+  over the same factor. Both are conservative: f' turning along a curved path helps (measured in
+  paper-enclosing: consensus ~3x, the leader's lock ~15x faster than these estimates);
 - neighbour values: each agent integrates its own state continuously and holds its neighbours'
   last values, so only neighbour terms are delayed; consensus then tolerates any constant delay
   given a spanning tree (Atay 2013), but holding a value of age tau biases the offsets by about
@@ -19,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dgvf.core.backend import array_backend
+from dgvf.core.graph import format_ids
 from dgvf.core.scenario.build import Scenario
 
 
@@ -34,58 +39,99 @@ def _max_sq_speed(curve, s) -> float:
     return float(np.max(sum(np.asarray(c) ** 2 for c in d)))
 
 
+def _pinned_rate(s: Scenario) -> float:
+    """Smallest real part of the eigenvalues of kc1 L + kc_L H: how fast w1 locks on the leader."""
+    H = np.diag([1.0 if s.leader.hears(i) else 0.0 for i in range(s.count)])
+    ev = np.linalg.eigvals(s.kc[0] * s.graph.laplacian() + s.leader.kc * H)
+    return float(ev.real.min())
+
+
 def analyse(s: Scenario) -> Report:
     r = Report()
     spec = s.spec
     r.facts.append(("robots", f"{s.count} in {len(s.groups)} group(s): "
-                    + ", ".join(f"{g.name} ({g.count}, {type(g.dynamics.model).__name__})" for g in s.groups)))
-    l2, lmax = s.graph.spectrum() if s.count <= 3000 else (float("nan"), float("nan"))
-    r.facts.append(("graph", f"{len(s.graph.edges)} edges, degree {min(map(len, s.graph.neighbours))}"
-                    f"-{max(map(len, s.graph.neighbours))}, lambda_2 = {l2:.3g}, lambda_max = {lmax:.3g}"))
-    w1_span = np.linspace(min(s.w1_ref) - 1, max(s.w1_ref) + abs(spec.speeds.w1) * spec.duration + 1, 4000)
-    orbit_s = np.linspace(-math.pi, math.pi + abs(spec.speeds.w2) * spec.duration, 4000)
-    worst_rate, worst_gain = 0.0, math.inf
+                    + ", ".join(f"{g.name} ({g.count}, {type(g.dynamics.model).__name__})"
+                                for g in s.groups)))
+    r.facts.append(("behaviours", f"m = {s.m}: " + ", ".join(
+        f"w{q + 1} {name} (w*' = {v:g}, kc = {kc:g})"
+        for q, (name, v, kc) in enumerate(zip(s.behaviour_names, s.speeds, s.kc, strict=True)))))
+    small = s.count <= 3000
+    l2, lmax = s.graph.spectrum() if small else (float("nan"), float("nan"))
+    degrees = [len(nb) for nb in s.graph.neighbours]
+    kind = "directed " if s.graph.directed else ""
+    roots = ""
+    if s.graph.directed:
+        roots = f", spanning tree from robot(s) {format_ids(s.graph.roots)}"
+    r.facts.append(("graph", f"{len(s.graph.edges)} {kind}edges, in-degree {min(degrees)}-"
+                    f"{max(degrees)}, lambda_2 = {l2:.3g}, lambda_max = {lmax:.3g}{roots}"))
+    spans = []
+    for q, ref in enumerate(s.w_ref):
+        if q == 1:  # orbits: one period and the run's drift
+            spans.append(np.linspace(-math.pi, math.pi + abs(s.speeds[1]) * spec.duration, 4000))
+        else:
+            spans.append(np.linspace(min(ref) - 1 - (math.pi if q else 0),
+                                     max(ref) + abs(s.speeds[q]) * spec.duration + 1
+                                     + (math.pi if q else 0), 4000))
+    worst_rate, worst_gain, worst_slow = 0.0, math.inf, 1.0
     for g in s.groups:
         d = g.dynamics
-        f2 = 0.0 if d.f is None else _max_sq_speed(d.f.select(0), w1_span)
-        gc = d.g.select(0)
-        g2 = _max_sq_speed(gc, orbit_s)
-        rate = max(d.k) * (1 + f2 + g2)
+        sq = [0.0 if c is None else _max_sq_speed(c.select(0), span)
+              for c, span in zip(d.curves, spans, strict=True)]
+        slow = 1 + sum(sq)
+        rate = max(d.k) * slow
         worst_rate = max(worst_rate, rate)
-        slow = 1 + f2 + g2
-        worst_gain = min(worst_gain, min(d.kc1, d.kc2) * l2 / slow if d.kc1 and d.kc2 else math.inf)
-        r.facts.append((f"group {g.name}", f"max |f'| = {math.sqrt(f2):.3g}, max |g'| = {math.sqrt(g2):.3g}, "
-                        f"path-error rate up to {rate:.3g}/s"))
+        worst_slow = max(worst_slow, slow)
+        worst_gain = min(worst_gain, min(d.kc) * l2 / slow if all(d.kc) else math.inf)
+        tangents = ", ".join(f"max |{'fg'[q] if q < 2 else 'f' + str(q + 1)}'| = {math.sqrt(v):.3g}"
+                             for q, v in enumerate(sq))
+        r.facts.append((f"group {g.name}", f"{tangents}, path-error rate up to {rate:.3g}/s"))
     r.facts.append(("stiffness", f"explicit Euler would need dt < {2 / worst_rate:.3g} s; "
                     "dgvf integrates with an error-controlled stable scheme (dgvf.core.integrate)"))
+    if s.leader is not None:
+        pinned = _pinned_rate(s) / worst_slow if small else float("nan")
+        heard = ("every robot" if len(s.leader.robots) == s.count
+                 else f"robots {format_ids(s.leader.robots)}")
+        # Only a fact: this estimate is the most conservative of all (paper-enclosing locks ~15x
+        # faster than it says, the unpinned consensus ~3x faster than its estimate).
+        r.facts.append(("leader", f"the target is pinned: heard by {heard} "
+                        f"(kc_L = {s.leader.kc:g}), w1_L(t) = {s.leader.start:g} + "
+                        f"{s.leader.rate:g} t; every robot is reached from it; w1 locks on it at "
+                        f">~{pinned:.3g}/s on the path"))
     explicit = not all(g.dynamics.model.exact_transport for g in s.groups)
     ig = spec.integration
     if explicit and ig.max_step > 3.3 / worst_rate:
         r.warnings.append(
             f"integration.max_step = {ig.max_step:g} s is above the explicit stability limit "
             f"~{3.3 / worst_rate:.2g} s for these gains (fleets with unicycles step explicitly): "
-            f"steps will shrink to about that, ~{spec.duration * worst_rate / 3.3:.0f} steps for the run")
+            f"steps will shrink to about that, ~{spec.duration * worst_rate / 3.3:.0f} steps for "
+            f"the run")
     if math.isfinite(worst_gain) and worst_gain > 0:
         tol = spec.tolerances.coord
         t_consensus = math.log(max(1.0, 2 * math.pi / tol)) / worst_gain
-        r.facts.append(("coordination", f"on the path ~{worst_gain:.3g}/s; reaching {tol:g} takes ~{t_consensus:.3g} s"))
+        r.facts.append(("coordination", f"on the path ~{worst_gain:.3g}/s; reaching {tol:g} takes "
+                        f"~{t_consensus:.3g} s"))
         if t_consensus > spec.duration:
             r.warnings.append(
-                f"coordination is slow for these gains: about {t_consensus:.0f} s to reach {tol:g}, "
-                f"longer than duration = {spec.duration:g} s (raise kc1/kc2 or use a better-connected graph)")
+                f"coordination is slow for these gains: about {t_consensus:.0f} s to reach "
+                f"{tol:g}, "
+                f"longer than duration = {spec.duration:g} s (raise the kc gains or use a "
+                f"better-connected graph)")
     net = spec.network
     T = 1.0 / net.rate_hz
     age = 0.5 * T + 0.002  # half a period of holding plus a loopback latency
-    drift = max(abs(spec.speeds.w1), abs(spec.speeds.w2))
+    drift = max(abs(v) for v in s.speeds)
     note = ("predicted to the present (nominal), so the drift is compensated"
-            if net.prediction == "nominal" else f"held: expect a bias of ~{drift * age:.2g} in the offsets")
-    r.facts.append(("network", f"{net.rate_hz:g} Hz; neighbour values are ~{age * 1e3:.0f} ms old on average, {note}"))
+            if net.prediction == "nominal"
+            else f"held: expect a bias of ~{drift * age:.2g} in the offsets")
+    r.facts.append(("network", f"{net.rate_hz:g} Hz; neighbour values are ~{age * 1e3:.0f} ms "
+                    f"old on average, {note}"))
     if net.prediction == "none" and drift * age > spec.tolerances.coord:
-        r.warnings.append(f"network.prediction = none holds neighbour values ~{age * 1e3:.0f} ms old: "
-                          f"a bias of ~{drift * age:.2g} exceeds tolerances.coord = {spec.tolerances.coord:g}")
+        r.warnings.append(f"network.prediction = none holds neighbour values ~{age * 1e3:.0f} "
+                          f"ms old: a bias of ~{drift * age:.2g} exceeds tolerances.coord = "
+                          f"{spec.tolerances.coord:g}")
     if net.neighbour_timeout < 2.5 * T:
-        r.warnings.append(f"network.neighbour_timeout = {net.neighbour_timeout:g} s is under 2.5 periods "
-                          f"({2.5 * T:.3g} s): one late message drops a neighbour")
+        r.warnings.append(f"network.neighbour_timeout = {net.neighbour_timeout:g} s is under "
+                          f"2.5 periods ({2.5 * T:.3g} s): one late message drops a neighbour")
     if s.tracks_target and spec.target.rate_hz < net.rate_hz:
         r.warnings.append(f"target.rate_hz = {spec.target.rate_hz:g} is below the control rate "
                           f"{net.rate_hz:g} Hz: the robots see the target less often than they act")

@@ -183,6 +183,13 @@ class Interception(_Strict, kw_only=True):
     target: TargetTracking | None = None
 
 
+class GroupBehaviour(_Strict, kw_only=True):
+    """A group's own curve and/or offsets for a behaviour of [[behaviours]]."""
+
+    curve: Curve | None = None
+    offset: PerRobot | None = None     # per robot of the group, as w1_offset
+
+
 class Group(_Strict, kw_only=True):
     name: Name
     count: Annotated[int, Meta(ge=1, le=1_000_000)]
@@ -193,12 +200,29 @@ class Group(_Strict, kw_only=True):
     k: Positive | list[Positive] | None = None  # overrides gains.k
     robot: Robot | None = None         # overrides [robot]
     initial: Initial | None = None     # overrides [initial] key by key
+    behaviours: dict[str, GroupBehaviour] = msgspec.field(default_factory=dict)  # by name
+
+
+class Behaviour(_Strict, kw_only=True):
+    """A third, fourth, ... behaviour f_k(w_k): its own curve, clock, consensus and offsets.
+
+    Lists in ``offset`` and ``initial`` hold one value per robot of the fleet; expressions see the
+    robot's indices i (fleet), k (group), n (group size), N (fleet size).
+    """
+
+    name: Name
+    curve: Curve | None = None         # the default f_k of every group
+    speed: float = 0.0                 # w_k*' (1/s)
+    kc: NonNegative = 1.0              # consensus gain kc_k
+    offset: PerRobot = 0.0             # reference configuration w*_k,i
+    initial: PerRobot = 0.0            # w_k at t = 0
 
 
 # --- graph ---------------------------------------------------------------------------------------
 
 class _Graph(_Strict, tag_field="type", kw_only=True):
-    pass
+    # An edge [i, j] of a directed graph means robot j listens to robot i.
+    directed: bool = False
 
 
 class RingGraph(_Graph, tag="ring", kw_only=True):
@@ -230,7 +254,8 @@ class RandomGraph(_Graph, tag="random", kw_only=True):
     seed: int | None = None
 
 
-GraphSpec = RingGraph | PathGraph | CompleteGraph | StarGraph | CirculantGraph | EdgesGraph | RandomGraph
+GraphSpec = (RingGraph | PathGraph | CompleteGraph | StarGraph | CirculantGraph | EdgesGraph
+             | RandomGraph)
 GRAPH_TYPES = ("ring", "path", "complete", "star", "circulant", "edges", "random")
 
 
@@ -277,17 +302,25 @@ Motion = PathMotion | WaypointsMotion | RandomWalkMotion | ReplayMotion | FixedM
 MOTION_TYPES = ("path", "waypoints", "random_walk", "replay", "fixed")
 
 
+class Leader(_Strict, kw_only=True):
+    """The target as a virtual leader of the w1 consensus (its path known: a pinned target)."""
+
+    robots: list[Annotated[int, Meta(ge=0)]] | None = None  # robots that hear it (None: all)
+    kc: NonNegative | None = None                           # gain kc_L (None: gains.kc1)
+
+
 class Target(_Strict, kw_only=True):
     name: Name = "target"
     rate_hz: Positive = 50.0
     noise_std: NonNegative = 0.0    # m, measurement noise on published positions
     motion: Motion
+    leader: Leader | bool = False   # true: pinned, heard by every robot; false: not pinned
 
 
 # --- runtime -------------------------------------------------------------------------------------
 
 class Network(_Strict, kw_only=True):
-    rate_hz: Annotated[float, Meta(gt=0, le=1000)] = 25.0      # agent loop and coordination messages
+    rate_hz: Annotated[float, Meta(gt=0, le=1000)] = 25.0      # agent loop, coordination messages
     telemetry_hz: Annotated[float, Meta(gt=0, le=1000)] = 5.0  # state messages for the monitor
     neighbour_timeout: Positive = 0.5      # s; a silent neighbour leaves the consensus sum
     prediction: Literal["nominal", "none"] = "nominal"  # w_j + w*' (t - t_j), or hold
@@ -366,6 +399,7 @@ class ScenarioSpec(_Strict, kw_only=True):
     gains: Gains = msgspec.field(default_factory=Gains)
     speeds: Speeds = msgspec.field(default_factory=Speeds)
     interception: Interception
+    behaviours: list[Behaviour] = msgspec.field(default_factory=list)  # k = 3, 4, ...
     groups: Annotated[list[Group], Meta(min_length=1)]
     graph: GraphSpec
     initial: Initial = msgspec.field(default_factory=Initial)
