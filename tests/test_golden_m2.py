@@ -19,8 +19,11 @@ from golden import record_m2 as rec
 DATA = json.loads(Path(rec.OUT).read_text())
 SAME_MACHINE = DATA["fingerprint"] == rec.fingerprint()
 #: built-ins whose defaults changed since the recording, and the keys that restore the recorded
-#: behaviour: paper-enclosing's target is pinned now; the paper's unpinned DGVF is the recording.
-RESTORE = {"paper-enclosing": ["target.leader=false"]}
+#: behaviour: paper-enclosing's target is pinned now (the paper's unpinned DGVF is the
+#: recording), and the fast orbits are recorded at 40 Hz for smooth figures (record times are
+#: step boundaries, so they change the steps).
+RESTORE = {"paper-enclosing": ["target.leader=false", "integration.record_hz=10"],
+           "paper-circumnavigation": ["integration.record_hz=10"]}
 
 
 def assert_same(ours, recorded, what):

@@ -109,7 +109,7 @@ def test_cli_writes_summary_and_figures(tmp_path):
     assert proc.returncode == 0, proc.stderr
     data = json.loads(summary.read_text())
     assert data["scenario"] == "paper-experiment-star" and data["converged_at"] is not None
-    for name in ("trajectories.png", "final.png", "coordination_errors.png", "path_errors.png"):
+    for name in ("trajectories.png", "final.png", "errors.png"):
         png = (out / name).read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
 

@@ -84,6 +84,8 @@ class SimResult:
     #: (T, 2) distance (m) from the target to the robots' centroid and to the centroid of their
     #: interception points f(w1_i) (the target's position for robots that track it), or None
     target_distance: np.ndarray | None = None
+    #: (T, m, N) the virtual coordinates w_k,i (with a full record), for figures at any instant
+    coordinates: np.ndarray | None = None
 
     @property
     def path_max(self):
@@ -329,7 +331,7 @@ def simulate(scenario: Scenario, duration: float | None = None, full_record: boo
     n_rec = math.floor(T / dt_rec + 1e-9)
     m = scenario.m
     times, paths, coords, speeds, positions, targets = [], [], [], [], [], []
-    leader_errors, distances = [], []
+    leader_errors, distances, coordinates = [], [], []
 
     def record(t, y):
         phi, ce, sp = sim.observe(t, y)
@@ -343,6 +345,7 @@ def simulate(scenario: Scenario, duration: float | None = None, full_record: boo
             coords.append(ce)
             speeds.append(sp)
             positions.append(np.stack(y[:n], axis=1).copy())
+            coordinates.append(np.stack(np.broadcast_arrays(*y[n + 1:])).copy())
         else:
             paths.append(phi.max(keepdims=True))
             coords.append(ce.max(axis=1, keepdims=True) if ce.shape[1] else np.zeros((m, 1)))
@@ -377,4 +380,5 @@ def simulate(scenario: Scenario, duration: float | None = None, full_record: boo
                      np.array(targets) if targets else None, stepper.steps, stepper.rejected, wall,
                      final_state=y,
                      leader_error=np.array(leader_errors) if leader_errors else None,
-                     target_distance=np.array(distances) if distances else None)
+                     target_distance=np.array(distances) if distances else None,
+                     coordinates=np.array(coordinates) if full else None)
