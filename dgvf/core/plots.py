@@ -173,8 +173,9 @@ def _set_box(ax, lo, hi, min_share: float = 0.25):
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
     ax.set_box_aspect(hi - lo)
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(matplotlib.ticker.MaxNLocator(5))
+    share = (hi - lo) / (hi - lo).max()
+    for axis, part in zip((ax.xaxis, ax.yaxis, ax.zaxis), share, strict=True):
+        axis.set_major_locator(matplotlib.ticker.MaxNLocator(max(2, round(5 * part))))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -350,7 +351,7 @@ def final_formation(result: SimResult, path: Path) -> Path:
             tr = result.positions[trail0:]
             for i in range(s.count):
                 ax.plot(*(tr[:, i, d] for d in dd), "-", lw=1.6, color=colors[i], alpha=0.45,
-                        label="each robot's last metres" if i == 0 else None)
+                        label="each robot's recent path" if i == 0 else None)
         kw = {"depthshade": False} if kind == "3d" else {}
         ax.scatter(*(X[:, d] for d in dd), s=30, c=colors, edgecolors="k", linewidths=0.3,
                    zorder=5, **kw)
@@ -363,7 +364,14 @@ def final_formation(result: SimResult, path: Path) -> Path:
         else:
             _set_plane(ax, lo, hi, dims)
             ax.set_title(kind, fontsize=10)
-    views[-1][2].legend(loc="best", fontsize=8, framealpha=0.85)
+    handles, labels = [], []
+    for _, _, ax in views:  # one legend for the figure, below the views
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="lower center", ncol=max(1, len(labels)), fontsize=8,
+               frameon=False)
     notes = []
     if target is not None and result.target_distance is not None:
         notes.append(f"target to the robots' centroid: {result.target_distance[-1, 0]:.3g} m")
@@ -373,7 +381,7 @@ def final_formation(result: SimResult, path: Path) -> Path:
         notes.append("target not pinned")
     fig.suptitle(f"{s.name} at t = {result.times[-1]:.0f} s" + (": formed orbits" if orbits else "")
                  + (f"\n{'; '.join(notes)}" if notes else ""), fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
