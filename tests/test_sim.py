@@ -92,9 +92,10 @@ def test_one_robot_in_the_vectorized_sim_equals_the_scalar_loop(name, overrides)
                                                               SCALAR),
                            h=1e-3, h_max=ig.max_step)
     y, t = s.initial_state(0), 0.0
-    for k in range(1, 31):
-        y = stepper.advance(t, y, k * 0.1)
-        t = k * 0.1
+    dt = 1.0 / ig.record_hz  # the simulator's steps end at its record times
+    for k in range(1, round(3.0 / dt) + 1):
+        y = stepper.advance(t, y, k * dt)
+        t = k * dt
     assert np.allclose([float(c[0]) for c in result.final_state], y, rtol=1e-9, atol=1e-9)
 
 

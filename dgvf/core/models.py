@@ -77,12 +77,11 @@ class Unicycle:
         if self.heading_law == "feed_forward":
             # theta_d' = (chi_x chi_y' - chi_y chi_x') / |chi_xy|^2, with chi' the time derivative
             # of chi_x along the motion:
-            #   chi' = sum_k w_k*' f_k'' w_k' - K (x' - sum_k f_k' w_k' - v_T).
-            # ((x' - f_1' w_1') - f_2' w_2') - ... (- v_T), in x and y
+            #   chi' = sum_k w_k*' f_k'' w_k' - K (x' - sum_k f_k' w_k' - v_T),
+            # summed as ((x' - f_1' w_1') - f_2' w_2') - ... in x and y (zip stops at two).
             d, dd = fld.d, fld.dd
             dw1, dw2 = dw[0], dw[1]
             s1, s2 = speeds[0], speeds[1]
-            # (zip stops at the two horizontal components)
             phi_rate = [p - a * dw1 - b * dw2 for p, a, b in zip(dx, d[0], d[1], strict=False)]
             turn = [s1 * a * dw1 + s2 * b * dw2 for a, b in zip(dd[0][:2], dd[1], strict=False)]
             for sk, dk, ddk, dwk in zip(speeds[2:], d[2:], dd[2:], dw[2:], strict=True):

@@ -168,8 +168,22 @@ class Leader:
         """w1_L(t), the target's own path parameter at simulated time t (s)."""
         return self.start + self.rate * t
 
+    @cached_property
+    def _heard(self) -> frozenset[int]:
+        return frozenset(self.robots)
+
     def hears(self, i: int) -> bool:
-        return i in self.robots
+        return i in self._heard
+
+
+def behaviour_speeds(spec: sc.ScenarioSpec) -> tuple[float, ...]:
+    """(w_1*', ..., w_m*'): [speeds] for w1 and w2, then each [[behaviours]] table's speed."""
+    return (spec.speeds.w1, spec.speeds.w2, *(b.speed for b in spec.behaviours))
+
+
+def behaviour_gains(spec: sc.ScenarioSpec) -> tuple[float, ...]:
+    """(kc_1, ..., kc_m): [gains] for w1 and w2, then each [[behaviours]] table's kc."""
+    return (spec.gains.kc1, spec.gains.kc2, *(b.kc for b in spec.behaviours))
 
 
 @dataclass
@@ -209,12 +223,12 @@ class Scenario:
     @property
     def speeds(self) -> tuple[float, ...]:
         """Desired parametric speeds (w_1*', ..., w_m*'), 1/s."""
-        return (self.spec.speeds.w1, self.spec.speeds.w2, *(b.speed for b in self.spec.behaviours))
+        return behaviour_speeds(self.spec)
 
     @property
     def kc(self) -> tuple[float, ...]:
         """Consensus gains (kc_1, ..., kc_m)."""
-        return (self.spec.gains.kc1, self.spec.gains.kc2, *(b.kc for b in self.spec.behaviours))
+        return behaviour_gains(self.spec)
 
     @property
     def behaviour_names(self) -> tuple[str, ...]:
@@ -286,8 +300,7 @@ class _Builder:
                           "function names, pi, e and the variables s, i, k, n, N")
         self._check_interception(spec.interception, "interception", required=True)
         behaviour_index = self._check_behaviours()
-        kc = (spec.gains.kc1, spec.gains.kc2, *(b.kc for b in spec.behaviours))
-        speeds = (spec.speeds.w1, spec.speeds.w2, *(b.speed for b in spec.behaviours))
+        kc, speeds = behaviour_gains(spec), behaviour_speeds(spec)
         m = len(kc)
         groups, w_ref = [], tuple([] for _ in range(m))
         start = 0
