@@ -78,3 +78,25 @@ def test_the_references_must_match_the_behaviours():
                    (1.0,) * 3, (0.0,) * 3)
     with pytest.raises(ValueError, match="2 reference offsets for 3 virtual coordinates"):
         ScalarSplitStep(dyn, (0.0, 0.0), 1e-6, 1e-2)
+
+
+def test_a_robot_process_path_never_imports_numpy():
+    """Scenario, the robot's dynamics, its coordination and the fused step, with m = 3 and a
+    pinned target: floats only (dgvf.core.backend.SCALAR)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from dgvf.core.field import coordination\n"
+            "from dgvf.core.scalar_step import ScalarSplitStep\n"
+            "from dgvf.core.scenario.build import load\n"
+            "s = load('enclosing-wave')\n"
+            "step = ScalarSplitStep(s.robot_dynamics(3), s.references(3), 1e-6, 1e-2,\n"
+            "                       leader_gain=s.leader_gain(3))\n"
+            "step.neighbours = lambda t: (2, (0.1, 0.2, 0.3))\n"
+            "step.leader = s.leader.parameter\n"
+            "y = step(0.0, s.initial_state(3), 0.01)[0]\n"
+            "c = coordination(y[4], 0.0, [(0.3, 0.1)], 5.0, leader=0.2, kc_leader=5.0)\n"
+            "print(len(y), 'numpy' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["7", "False"]
