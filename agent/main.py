@@ -39,6 +39,7 @@ from dgvf.runtime.schedule import LinkSchedule, target_cuts, windows
 from .neighbours import Link, NeighbourTable
 from .plant import ClosedLoop
 from .resume import StateFile
+from .robot import Robot
 
 # Ring sizes: a neighbour sends one message per tick, the target rate / tick rate per tick.
 COORD_RING = 8
@@ -62,10 +63,12 @@ class Agent:
         self.telemetry_every = max(1, round(net.rate_hz / net.telemetry_hz))
         self.stats_every = max(1, round(net.rate_hz))  # about once per simulated second
         self.neighbours = s.graph.neighbours[i]
+        self.m = s.m
         self.limits = limits = derive(s)
-        speeds = (s.spec.speeds.w1, s.spec.speeds.w2)
+        speeds = s.speeds
         # a neighbour's tick may run ahead of ours by a period, its clock by the allowed skew
         lead = 2 * self.period + limits.clock_skew * time_scale
+        gap_limit = max(1, math.ceil(net.neighbour_timeout * net.rate_hz))
         self.rejected: Counter[str] = Counter()   # every input dropped, by reason
         self.validator = protocol.Validator()
         self.validator.rejected = self.rejected
@@ -76,11 +79,18 @@ class Agent:
         for j in self.neighbours:
             spec = link_spec(faults, i, j)
             imp = LinkImpairment(spec, seed, i, j, time_scale) if spec.active else None
-            ref = (s.w1_ref[j], s.w2_ref[j])
+            ref = s.references(j)
             self.links.append(Link(j, ref, CoordAdmission(limits, speeds, ref, lead, self.period), imp,
-                                   loss_gap_limit=max(1, math.ceil(net.neighbour_timeout * net.rate_hz)),
+                                   loss_gap_limit=gap_limit,
                                    schedule=LinkSchedule(ws, i, j, seed, time_scale, network=not external_faults),
                                    rejected=self.rejected))
+        # a pinned target: the directed edge from its own parameter w1_L(t), heard like a neighbour
+        self.leader_link = None
+        leader = s.leader
+        if leader is not None and leader.hears(i):
+            ref = (leader.start,)
+            self.leader_link = Link(-1, ref, CoordAdmission(limits, (leader.rate,), ref, lead, self.period),
+                                    None, loss_gap_limit=gap_limit, rejected=self.rejected)
         self.table = NeighbourTable(self.links, speeds, net.neighbour_timeout, net.prediction == "nominal",
                                     self.period)
         self.estimator = None
@@ -94,8 +104,12 @@ class Agent:
             self.target_admission = PoseAdmission(limits, limits.target_speed, s.spec.target.noise_std, lead,
                                                   1.0 / s.spec.target.rate_hz)
             self.target_ring = max(8, 2 * math.ceil(s.spec.target.rate_hz / net.rate_hz) + 4)
-        self.loop = ClosedLoop(s, i, self.table, target_fn, limits)
-        self.state_file = StateFile(state_file, self.n + 3) if state_file else None
+        self.loop = ClosedLoop(s, i, self.table, target_fn, limits,
+                               leader=self._leader if self.leader_link is not None else None)
+        # an external plant: the robot reports its pose and takes commands (agent/robot.py)
+        self.robot = Robot(s, i, limits, lead, self.validator, self.rejected) \
+            if s.spec.plant.kind == "external" else None
+        self.state_file = StateFile(state_file, self.n + 1 + self.m) if state_file and self.robot is None else None
         self.ticks = self.late = self.skipped = self.sent = self.substeps = 0
         self.epoch = 0.0
         self._told: set[str] = set()
@@ -120,6 +134,14 @@ class Agent:
             key = keys.pose(self.s.spec.target.name)
             self.target_sub = session.declare_subscriber(key, RingChannel(self.target_ring))
             self.subscribed.append(key)
+        self.leader_sub = None
+        if self.leader_link is not None:
+            key = keys.leader(self.s.spec.target.name)
+            self.leader_sub = session.declare_subscriber(key, RingChannel(COORD_RING))
+            self.subscribed.append(key)
+        if self.robot is not None:
+            self.robot.declare(session)
+            self.subscribed.append(self.robot.io.pose_key)
         self.token = session.liveliness().declare_token(keys.alive("agent", self.i))
 
     def receive(self, now: float, t: float) -> None:
@@ -130,12 +152,24 @@ class Agent:
         if self.target_sub is not None:
             while (sample := self.target_sub.try_recv()) is not None:
                 self.accept_pose(sample.payload.to_bytes(), now, t)
+        if self.leader_sub is not None:
+            while (sample := self.leader_sub.try_recv()) is not None:
+                self.accept_leader(sample.payload.to_bytes(), now, t)
+        if self.robot is not None:
+            self.robot.receive(now, t)
+
+    def _leader(self, t: float) -> float | None:
+        """w1_L(t): the target's parameter predicted to t, or None while it is silent."""
+        v = self.leader_link.value
+        if v is None or t - v.t_sim > self.s.spec.network.neighbour_timeout:
+            return None
+        return v.w[0] + self.s.leader.rate * (t - v.t_sim)
 
     # --- inputs -----------------------------------------------------------------------------------
 
     def accept(self, link: Link, payload: bytes, now: float, t: float) -> None:
         """One coordination message off the network: admitted, or counted and dropped."""
-        msg = self.validator.coord(payload, link.sender, 2)
+        msg = self.validator.coord(payload, link.sender, self.m)
         if msg is None:
             link.rejected += 1
             self._tell(f"agent {link.sender}", self.validator.last, None, t)
@@ -157,6 +191,13 @@ class Agent:
         self.target_admission.admit(msg)
         self.estimator.update(msg.t_sim, tuple(msg.p))
 
+    def accept_leader(self, payload: bytes, now: float, t: float) -> None:
+        msg = self.validator.leader(payload)
+        if msg is None:
+            self._tell("the target (leader)", self.validator.last, None, t)
+        elif (reason := self.leader_link.arrive(msg, now, t)) is not None:
+            self._tell("the target (leader)", reason, msg, t)
+
     def _tell(self, source: str, reason: str, msg, t: float) -> None:
         """One log line per reason (the counts go to the monitor in Stats)."""
         if reason not in self._told:
@@ -168,21 +209,23 @@ class Agent:
 
     def coord_payload(self, t: float) -> bytes:
         n, y, P = self.n, self.loop.y, protocol
-        msg = P.Coord(P.VERSION, self.i, self.inc, self.seq, t, time.time(), [y[n + 1], y[n + 2]])
+        msg = P.Coord(P.VERSION, self.i, self.inc, self.seq, t, time.time(), list(y[n + 1:]))
         self.seq += 1
         return P.encode(msg)
 
     def state_payload(self, k: int, t: float) -> bytes:
         n, y, P = self.n, self.loop.y, protocol
         F = self.loop.rates(t)
+        stopped = self.robot is not None and self.robot.stopped
         return P.encode(P.State(P.VERSION, self.i, self.inc, k, t, time.time(), list(y[:n]), y[n],
-                                [y[n + 1], y[n + 2]], [F[n + 1], F[n + 2]], self.table.active,
-                                self.substeps, self.loop.holding))
+                                list(y[n + 1:]), list(F[n + 1:]), self.table.active, self.substeps,
+                                self.loop.holding, stopped))
 
     def stats_payload(self, t: float) -> bytes:
-        P = protocol
+        P, r = protocol, self.robot
         return P.encode(P.Stats(P.VERSION, self.i, self.inc, t, time.time(), self.ticks, self.late,
-                                self.skipped, self.sent, self.loop.guard_events, dict(self.rejected),
+                                self.skipped, self.sent, self.loop.guard_events, r.filtered if r else 0,
+                                r.sidesteps if r else 0, dict(self.rejected),
                                 [link.stats() for link in self.links]))
 
     # --- the tick ---------------------------------------------------------------------------------
@@ -190,6 +233,8 @@ class Agent:
     def start(self, epoch: float, k: int) -> None:
         """Before the first tick k: resume the plant where an earlier incarnation left it."""
         self.epoch = epoch
+        if self.robot is not None:
+            self.robot.io.epoch, self.robot.io.scale = epoch, self.period / self.period_wall
         self.joined = k == 0 or not self.links   # a late start joins from its neighbours' consensus
         self.join_deadline = k * self.period + self.s.spec.network.neighbour_timeout
         self.t_state = k * self.period             # the simulated time the plant state is at
@@ -199,7 +244,7 @@ class Agent:
                 t_rec, y = rec
                 n = self.n
                 dt = self.t_state - t_rec  # w goes on at w*' meanwhile; the robot itself stood still
-                y = (*y[:n + 1], y[n + 1] + self.loop.speeds[0] * dt, y[n + 2] + self.loop.speeds[1] * dt)
+                y = (*y[:n + 1], *(w + s * dt for w, s in zip(y[n + 1:], self.loop.speeds, strict=True)))
                 if self.loop.resume(y, self.t_state):
                     log(self.i, f"resumed at x = ({', '.join(f'{c:.3f}' for c in y[:n])}) from {self.state_file.path} "
                                 f"(written at t = {t_rec:.2f} s)")
@@ -213,17 +258,23 @@ class Agent:
             if self.joined:
                 log(self.i, f"joined at t = {t:.2f} s from {self.table.active} neighbours")
         coord = state = stats = None
-        ready = self.joined and (self.estimator is None or self.estimator.ready)
+        robot = self.robot
+        if robot is not None and robot.fresh(t):  # the measured pose replaces the integrated one
+            self.loop.measure(robot.pose.p, robot.pose.theta)
+        ready = self.joined and (self.estimator is None or self.estimator.ready) and (
+            robot is None or robot.pose is not None)
         if ready:
-            if self.t_state < t - 1e-12:     # catch up over skipped ticks
+            if robot is None and self.t_state < t - 1e-12:     # catch up over skipped ticks
                 self.loop.advance(self.t_state, t)
             coord = self.coord_payload(t)
             self.sent += 1
             if k % self.telemetry_every == 0:
                 state = self.state_payload(k, t)
+        if robot is not None:  # a command every tick: the field's, or a stop
+            robot.publish(t, robot.command(self.loop, t) if ready else (0.0,) * robot.io.command_size)
         if k % self.stats_every == 0:
             stats = self.stats_payload(t)
-        if ready:
+        if ready and not (robot is not None and robot.stopped):
             self.substeps = self.loop.advance(t, t + self.period)
             if self.loop.holding and now - self._guard_logged > GUARD_LOG_EVERY:
                 self._guard_logged = now

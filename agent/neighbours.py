@@ -125,28 +125,27 @@ class NeighbourTable:
     def active(self) -> int:
         return len(self._active)
 
-    def sums_at(self, t_sim: float) -> tuple[int, float, float]:
-        """(d, S1, S2): the neighbours in the sum and sum_j (w_m,j(t) - w*_m,j), predicted to t_sim."""
-        s1, s2 = self.speeds if self.predict else (0.0, 0.0)
-        S1 = S2 = 0.0
+    def sums_at(self, t_sim: float) -> tuple[int, tuple[float, ...]]:
+        """(d, S): the neighbours in the sum and S_k = sum_j (w_k,j(t) - w*_k,j) for each
+        coordinate, every value predicted to t_sim (the fused step's form)."""
+        speeds = self.speeds if self.predict else (0.0,) * len(self.speeds)
+        S = [0.0] * len(speeds)
         for link in self._active:
-            w = link.value.w
-            age = t_sim - link.value.t_sim
-            S1 += w[0] + s1 * age - link.ref[0]
-            S2 += w[1] + s2 * age - link.ref[1]
-        return len(self._active), S1, S2
+            w, age = link.value.w, t_sim - link.value.t_sim
+            for k, s in enumerate(speeds):
+                S[k] += w[k] + s * age - link.ref[k]
+        return len(self._active), tuple(S)
 
-    def values_at(self, t_sim: float) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
-        """[(w1_j(t), w1*_j)], [(w2_j(t), w2*_j)] for the active neighbours, predicted to t_sim.
+    def values_at(self, t_sim: float) -> list[list[tuple[float, float]]]:
+        """Per coordinate k, [(w_k,j(t), w*_k,j)] for the active neighbours, predicted to t_sim.
 
         Each sample is w at its own time t_j; on the path w_j grows at w*', so the value now is
         w_j + w*' (t - t_j) (holding it instead biases the consensus by w*' times the age).
         """
-        s1, s2 = self.speeds if self.predict else (0.0, 0.0)
-        out1, out2 = [], []
+        speeds = self.speeds if self.predict else (0.0,) * len(self.speeds)
+        out: list[list[tuple[float, float]]] = [[] for _ in speeds]
         for link in self._active:
-            w = link.value.w
-            age = t_sim - link.value.t_sim
-            out1.append((w[0] + s1 * age, link.ref[0]))
-            out2.append((w[1] + s2 * age, link.ref[1]))
-        return out1, out2
+            w, age = link.value.w, t_sim - link.value.t_sim
+            for k, s in enumerate(speeds):
+                out[k].append((w[k] + s * age, link.ref[k]))
+        return out

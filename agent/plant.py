@@ -1,8 +1,14 @@
-"""One robot's closed loop: its (simulated) plant and virtual coordinates under the field.
+"""One robot's closed loop: its plant and virtual coordinates w = (w1, ..., w_m) under the field.
 
 The same Dynamics, integrators and error control as the simulator (dgvf.core.models,
-dgvf.core.integrate), on Python floats. A real robot would replace the plant half: read its pose,
-send v and omega; the field and the virtual coordinates stay as they are here.
+dgvf.core.integrate), on Python floats. With the internal plant this integrates the robot too;
+with an external plant (a real robot, or `dgvf plant`) the robot's measured pose replaces the
+integrated one at every tick (``measure``), the field's command at that pose goes to the robot
+(``command``), and the integration only carries w (and a prediction of the pose) to the next tick.
+
+A robot that hears a pinned target adds the directed edge from the target's own parameter
+w1_L(t) to its w1 consensus (dgvf.core.field.coordination); when the target is silent the edge
+is left out, like a silent neighbour.
 
 The loop is guarded: a step that fails (a step size that collapses, a math domain error) or
 leaves the bounds of dgvf.core.limits (a position outside the workspace, a coordinate outside
@@ -23,49 +29,60 @@ from dgvf.core.scenario.build import Scenario
 
 
 class ClosedLoop:
-    def __init__(self, scenario: Scenario, i: int, table, target=None, limits: Limits | None = None):
-        self.dyn = scenario.robot_dynamics(i)
-        self.n = scenario.n
+    def __init__(self, scenario: Scenario, i: int, table, target=None, limits: Limits | None = None,
+                 leader=None):
+        self.dyn = dyn = scenario.robot_dynamics(i)
+        self.n, self.m = scenario.n, scenario.m
         self.y = scenario.initial_state(i)
-        self.ref = (scenario.w1_ref[i], scenario.w2_ref[i])
-        self.speeds = (self.dyn.w1_speed, self.dyn.w2_speed)
+        self.ref = scenario.references(i)
+        self.speeds = scenario.speeds
+        self.kc = scenario.kc
         self.table = table
         self.target = target  # callable t -> (p_hat, v_hat or None), or None for a path
+        self.leader = leader  # callable t -> w1_L(t) or None (silent), for a robot that hears it
+        self.kc_leader = scenario.leader_gain(i) if leader is not None else 0.0
         self.limits = limits
+        self._heard_leader = False    # the leader was in the last coordination terms
         self.holding = False          # the guard refused the last step
         self.guard_events = 0
         self.last_problem = ""
         ig = scenario.spec.integration
-        g = scenario.spec.gains
-        self.kc = (g.kc1, g.kc2)
-        dyn = self.dyn
         implicit = dyn.model.exact_transport
         self.h0 = min(1e-3, ig.max_step)
         if implicit and dyn.model.v_max == math.inf:
             # The fused scalar split step: the same arithmetic, ~4x faster (dgvf/core/scalar_step.py).
-            fused = ScalarSplitStep(dyn, self.ref, ig.atol, ig.rtol)
+            fused = ScalarSplitStep(dyn, self.ref, ig.atol, ig.rtol, leader_gain=self.kc_leader)
             fused.neighbours = table.sums_at
             fused.target = self._target
+            fused.leader = self._leader if leader is not None else None
             self.stepper = Stepper(fused, lambda y, est, err: err, order=1, h=self.h0, h_max=ig.max_step)
             return
         rates = dyn.relaxation_rates if implicit else dyn.rates
         self.stepper = make_stepper(
             implicit,
             lambda t, y, dt: dyn.transport(y, dt, self._target(t), SCALAR),
-            lambda t, y: rates(y, *self.coordination(t, y), self._target(t), SCALAR),
-            lambda y, fld, a: dyn.solver(fld, self.table.active, a, SCALAR),
+            lambda t, y: rates(y, self.coordination(t, y), self._target(t), SCALAR),
+            lambda y, fld, a: dyn.solver(fld, self.table.active, a, SCALAR,
+                                         leader_gain=self.kc_leader if self._heard_leader else None),
             lambda y, est, fld: dyn.step_error(y, est, fld, ig.atol, ig.rtol, SCALAR),
             h=self.h0, h_max=ig.max_step)
 
     def _target(self, t):
         return None if self.target is None else self.target(t)
 
-    def coordination(self, t: float, y: tuple) -> tuple[float, float]:
-        """c1, c2 at time t from the neighbours' values predicted to t (dgvf.core.field.coordination)."""
+    def _leader(self, t):
+        return None if self.leader is None else self.leader(t)
+
+    def coordination(self, t: float, y: tuple) -> tuple[float, ...]:
+        """(c_1, ..., c_m) at time t from the neighbours' values predicted to t (and the leader's
+        on w1)."""
         n = self.n
-        nb1, nb2 = self.table.values_at(t)
-        return (coordination(y[n + 1], self.ref[0], nb1, self.kc[0]),
-                coordination(y[n + 2], self.ref[1], nb2, self.kc[1]))
+        values = self.table.values_at(t)
+        leader = self._leader(t)
+        self._heard_leader = leader is not None
+        return tuple(coordination(y[n + 1 + k], self.ref[k], values[k], self.kc[k],
+                                  leader if k == 0 else None, self.kc_leader)
+                     for k in range(self.m))
 
     def problem(self, y: tuple, t: float) -> str | None:
         """Why the state y at time t is unacceptable, or None."""
@@ -100,24 +117,43 @@ class ClosedLoop:
             self.stepper.h = self.h0  # start the next attempt from a small step
         return self.stepper.steps - before
 
+    def _rates(self, t: float) -> tuple | None:
+        try:
+            F = self.dyn.rates(self.y, self.coordination(t, self.y), self._target(t), SCALAR)[0]
+        except (ArithmeticError, ValueError):
+            return None
+        return F if all(math.isfinite(c) for c in F) else None
+
     def rates(self, t: float) -> tuple:
         """The state derivative now (telemetry); zeros where it cannot be evaluated."""
-        try:
-            c1, c2 = self.coordination(t, self.y)
-            F = self.dyn.rates(self.y, c1, c2, self._target(t), SCALAR)[0]
-        except (ArithmeticError, ValueError):
-            F = None
-        return F if F is not None and all(math.isfinite(c) for c in F) else (0.0,) * len(self.y)
+        F = self._rates(t)
+        return F if F is not None else (0.0,) * len(self.y)
+
+    def command(self, t: float) -> tuple[float, ...] | None:
+        """What the robot should do now: a unicycle's (v, omega[, z']), a single integrator's
+        velocity; None where the field cannot be evaluated (the caller stops the robot)."""
+        F = self._rates(t)
+        n = self.n
+        if F is None:
+            return None
+        if self.dyn.model.exact_transport:
+            return tuple(F[:n])
+        v = math.hypot(F[0], F[1])  # the model's x' = v (cos theta, sin theta)
+        return (v, F[n]) if n == 2 else (v, F[n], F[2])
+
+    def measure(self, p: tuple[float, ...], theta: float) -> None:
+        """The robot's measured pose replaces the integrated one (external plant)."""
+        n = self.n
+        self.y = (*p, theta if not self.dyn.model.exact_transport else self.y[n], *self.y[n + 1:])
 
     def join(self, t: float) -> bool:
         """Start from the neighbours' consensus instead of the file's w (a late start or restart)."""
-        nb1, nb2 = self.table.values_at(t)
-        if not nb1:
+        values = self.table.values_at(t)
+        if not values[0]:
             return False
         n = self.n
-        w1 = self.ref[0] + sum(w - r for w, r in nb1) / len(nb1)
-        w2 = self.ref[1] + sum(w - r for w, r in nb2) / len(nb2)
-        self.y = (*self.y[:n + 1], w1, w2)
+        w = tuple(self.ref[k] + sum(wj - r for wj, r in values[k]) / len(values[k]) for k in range(self.m))
+        self.y = (*self.y[:n + 1], *w)
         return True
 
     def resume(self, y: tuple, t: float) -> bool:

@@ -40,12 +40,12 @@ class Sample:
     t: float
     states: dict[int, protocol.State]
     path: list[float]            # per robot (nan when it did not report)
-    coord1: list[float]          # per edge
-    coord2: list[float]
-    speed1: list[float]          # per robot
-    speed2: list[float]
+    coord: list[list[float]]     # per coordinate, per edge
+    speed: list[list[float]]     # per coordinate, per robot
     target: tuple[float, ...] | None
     complete: bool               # every robot reported
+    leader: float = math.nan     # a pinned target: max over robots |w1_i - w1*_i - w1_L(t)|
+    min_distance: float = math.inf   # m, the closest pair of robots that reported
 
     @property
     def path_max(self) -> float:
@@ -53,7 +53,9 @@ class Sample:
 
     @property
     def coord_max(self) -> float:
-        vals = [v for v in self.coord1 + self.coord2 if not math.isnan(v)]
+        vals = [v for c in self.coord for v in c if not math.isnan(v)]
+        if not math.isnan(self.leader):
+            vals.append(self.leader)
         return max(vals, default=0.0)
 
 
@@ -104,6 +106,8 @@ class Observer:
         self.validator = protocol.Validator()
         self.latest_t = 0.0
         self.t_now: float | None = None   # the simulated clock, once the epoch is known
+        self.min_distance = math.inf      # m, the closest two robots came over the run
+        self.violations = self.violating_samples = 0
         limits = derive(s)
         self.lead = 2 * self.period + limits.clock_skew * time_scale
         self.pose_admission = None
@@ -115,7 +119,7 @@ class Observer:
 
     def add_state(self, payload: bytes, key: str) -> str | None:
         """A telemetry message; returns an event text when it shows a restart."""
-        msg = self.validator.state(payload, protocol.Keys.agent_id(key), self.n, 2)
+        msg = self.validator.state(payload, protocol.Keys.agent_id(key), self.n, self.s.m)
         if msg is None or msg.tick <= self.done_tick or not 0 <= msg.id < self.s.count:
             return None
         if abs(msg.t_sim - msg.tick * self.period) > 1e-6 * (1.0 + msg.t_sim):
@@ -236,31 +240,33 @@ class Observer:
         return out
 
     def evaluate(self, tick: int, states: dict[int, protocol.State], complete: bool) -> Sample:
-        s, nan = self.s, math.nan
+        s, nan, m = self.s, math.nan, self.s.m
         t = tick * self.period if not states else next(iter(states.values())).t_sim
         target = self.target_at(t) if s.tracks_target else None
         path = [nan] * s.count
-        speed1 = [nan] * s.count
-        speed2 = [nan] * s.count
-        sp = s.spec.speeds
+        speed = [[nan] * s.count for _ in range(m)]
         for i, st in states.items():
             dyn = self.dynamics[i]
             if dyn.f is None and target is None:
                 continue
-            y = (*st.x, st.theta, st.w[0], st.w[1])
+            y = (*st.x, st.theta, *st.w)
             fld = dyn.field(y, (target, None) if dyn.f is None else None, SCALAR)
             path[i] = math.sqrt(sum(p * p for p in fld.phi))
-            speed1[i] = abs(st.dw[0] - sp.w1)
-            speed2[i] = abs(st.dw[1] - sp.w2)
-        coord1, coord2 = [], []
+            for k in range(m):
+                speed[k][i] = abs(st.dw[k] - s.speeds[k])
+        coord = [[] for _ in range(m)]
         for a, b in self.edges:
-            if a in states and b in states:
-                coord1.append(abs((states[a].w[0] - s.w1_ref[a]) - (states[b].w[0] - s.w1_ref[b])))
-                coord2.append(abs((states[a].w[1] - s.w2_ref[a]) - (states[b].w[1] - s.w2_ref[b])))
-            else:
-                coord1.append(nan)
-                coord2.append(nan)
-        sample = Sample(tick, t, states, path, coord1, coord2, speed1, speed2, target, complete)
+            for k in range(m):
+                coord[k].append(abs((states[a].w[k] - s.w_ref[k][a]) - (states[b].w[k] - s.w_ref[k][b]))
+                                if a in states and b in states else nan)
+        leader = nan
+        if s.leader is not None and states:
+            w_l = s.leader.parameter(t)
+            leader = max(abs(st.w[0] - s.w_ref[0][i] - w_l) for i, st in states.items())
+        pts = [st.x for st in states.values()]
+        closest = min((math.dist(a, b) for j, a in enumerate(pts) for b in pts[j + 1:]), default=math.inf)
+        self._safety(closest, pts)
+        sample = Sample(tick, t, states, path, coord, speed, target, complete, leader, closest)
         self.times.append(t)
         self.path_max.append(sample.path_max)
         self.coord_max.append(sample.coord_max)
@@ -270,11 +276,19 @@ class Observer:
             self.last_complete = sample
         return sample
 
+    def _safety(self, closest: float, pts) -> None:
+        """The closest pair over the run and the pairs below the safety distance, per sample."""
+        self.min_distance = min(self.min_distance, closest)
+        D = self.s.spec.safety.distance
+        if D > 0 and closest < D:
+            self.violations += sum(1 for j, a in enumerate(pts) for b in pts[j + 1:] if math.dist(a, b) < D)
+            self.violating_samples += 1
+
     # --- summary ----------------------------------------------------------------------------------
 
     def messages(self) -> dict:
         sent = received = lost = rejected = dropped = duplicated = stale = 0
-        ticks = late = skipped = guard = 0
+        ticks = late = skipped = guard = filtered = sidesteps = 0
         reasons: Counter[str] = Counter()
         latency = protocol.empty_histogram()
         age = protocol.empty_age_histogram()
@@ -285,6 +299,8 @@ class Observer:
             late += st.late_ticks
             skipped += st.skipped_ticks
             guard += st.guard_events
+            filtered += st.filtered
+            sidesteps += st.sidesteps
             reasons.update(st.rejected)
             for link in st.links:
                 received += link.received
@@ -308,6 +324,7 @@ class Observer:
             "ticks": {"total": ticks, "late": late, "skipped": skipped,
                       "on_time_pct": round(100.0 * (ticks - late) / (ticks + skipped), 3) if ticks else None},
             "guard_events": guard,
+            "safety_filter": {"ticks_changed": filtered, "sidesteps": sidesteps},
             "rejected_at_monitor": dict(self.validator.rejected),
             "links": links,
         }
@@ -341,13 +358,24 @@ class Observer:
         s = self.s
         tol = s.spec.tolerances
         last = self.last
+        m = s.m
         if last is None:
-            final_path, final_coord, final_speed, sim_time = math.nan, (math.nan, math.nan), (math.nan, math.nan), 0.0
+            final_path, final_coord, final_speed, sim_time = math.nan, (math.nan,) * m, (math.nan,) * m, 0.0
         else:
             final_path = last.path_max
-            final_coord = (_nanmax(last.coord1), _nanmax(last.coord2))
-            final_speed = (_nanmax(last.speed1), _nanmax(last.speed2))
+            final_coord = tuple(_nanmax(c) for c in last.coord)
+            final_speed = tuple(_nanmax(c) for c in last.speed)
             sim_time = last.t
+        extra = {}
+        if s.leader is not None:
+            extra["leader"] = {"robots": list(s.leader.robots), "kc": s.leader.kc,
+                               "error_max": None if last is None or math.isnan(last.leader) else last.leader}
+        D = s.spec.safety.distance
+        extra["safety"] = {"distance": D, "min_distance": None if math.isinf(self.min_distance) else
+                           round(self.min_distance, 6), "violations": self.violations,
+                           "samples_with_violations": self.violating_samples,
+                           "stopped_at_the_end": sorted(i for i, st in (last.states.items() if last else ())
+                                                        if st.stopped)}
         end = until if until is not None else sim_time
         return metrics.summary(
             scenario=s.name, mode="distributed", robots=s.count, sim_time=sim_time,
@@ -363,7 +391,8 @@ class Observer:
                     "holding": sorted(i for i, st in (last.states.items() if last else ()) if st.holding)},
             samples={"total": len(self.times), "complete": sum(self.complete)},
             faults=self.fault_report(end),
-            events=[{"t": round(t, 3), "level": lv, "text": tx} for t, lv, tx in self.events[-200:]])
+            events=[{"t": round(t, 3), "level": lv, "text": tx} for t, lv, tx in self.events[-200:]],
+            **extra)
 
 
 def _quantiles(hist: list[int], quantile=protocol.histogram_quantile) -> dict:

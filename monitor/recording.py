@@ -7,10 +7,12 @@ Layout (entity paths), on the timeline ``sim_time``:
     world/desired           desired positions f(w1_i) + g_i (groups whose g is not a closed orbit)
     world/target            the target, and world/target/track its published positions
     errors/path             |phi_i|, one series per robot ("robot i")
-    errors/coord/w1, /w2    |w_i - w_j - Delta_ij|, one series per edge ("i-j")
-    errors/speed/w1, /w2    |w_i' - w*'|, one series per robot
-    log                     joins, losses, restarts
-Each family is one multi-series call per sample (rerun's per-call cost, notes/rerun.md).
+    errors/coord/w1 .. /wm  |w_k,i - w_k,j - Delta_k,ij|, one series per edge ("i-j", or "i->j" directed)
+    errors/speed/w1 .. /wm  |w_k,i' - w_k*'|, one series per robot
+    errors/leader           a pinned target: max_i |w1_i - w1*_i - w1_L(t)|
+    safety/min_distance     the closest two robots (m)
+    log                     joins, losses, restarts, faults
+Each family is one multi-series call per sample (rerun's cost is per call: about 40 us).
 Headless by default: a .rrd file; ``spawn`` starts a viewer, ``serve`` a web viewer.
 """
 
@@ -73,11 +75,16 @@ class Recording:
     def _static(self) -> None:
         rr, s, rec = self.rr, self.s, self.rec
         rec.log("errors/path", rr.SeriesLines(names=[f"robot {i}" for i in range(s.count)]), static=True)
-        names = [f"{a}-{b}" for a, b in s.graph.edges]
-        for m in ("w1", "w2"):
-            rec.log(f"errors/coord/{m}", rr.SeriesLines(names=[f"{m} {e}" for e in names]), static=True)
-            rec.log(f"errors/speed/{m}", rr.SeriesLines(names=[f"robot {i}" for i in range(s.count)]),
+        arrow = "->" if s.graph.directed else "-"
+        names = [f"{a}{arrow}{b}" for a, b in s.graph.edges]
+        for k in range(s.m):
+            w = f"w{k + 1}"
+            rec.log(f"errors/coord/{w}", rr.SeriesLines(names=[f"{w} {e}" for e in names]), static=True)
+            rec.log(f"errors/speed/{w}", rr.SeriesLines(names=[f"robot {i}" for i in range(s.count)]),
                     static=True)
+        if s.leader is not None:
+            rec.log("errors/leader", rr.SeriesLines(names=["max |w1_i - w1*_i - w1_L|"]), static=True)
+        rec.log("safety/min_distance", rr.SeriesLines(names=["closest pair (m)"]), static=True)
         scale = max(1e-3, float(np.ptp(np.array([s.initial_state(i)[: s.n] for i in range(s.count)]))))
         self.radius = scale / 150.0
         motion = s.target_motion
@@ -101,10 +108,13 @@ class Recording:
         rr, s, rec, n = self.rr, self.s, self.rec, self.n
         rec.set_time("sim_time", duration=sample.t)
         rec.log("errors/path", rr.Scalars(sample.path))
-        rec.log("errors/coord/w1", rr.Scalars(sample.coord1))
-        rec.log("errors/coord/w2", rr.Scalars(sample.coord2))
-        rec.log("errors/speed/w1", rr.Scalars(sample.speed1))
-        rec.log("errors/speed/w2", rr.Scalars(sample.speed2))
+        for k, (coord, speed) in enumerate(zip(sample.coord, sample.speed, strict=True)):
+            rec.log(f"errors/coord/w{k + 1}", rr.Scalars(coord))
+            rec.log(f"errors/speed/w{k + 1}", rr.Scalars(speed))
+        if self.s.leader is not None:
+            rec.log("errors/leader", rr.Scalars([sample.leader]))
+        if np.isfinite(sample.min_distance):
+            rec.log("safety/min_distance", rr.Scalars([sample.min_distance]))
         ids = sorted(sample.states)
         if not ids:
             return
@@ -137,6 +147,8 @@ class Recording:
                 centre = np.array(sample.target[:n])
             else:
                 centre = np.array(dyn.f.jet(st.w[0], SCALAR)[0][:n])
+            for k in range(2, self.s.m):  # further behaviours move the orbit's centre
+                centre = centre + np.array(dyn.curves[k].jet(st.w[k], SCALAR)[0][:n])
             if dyn.g.period is not None:
                 orbit = self._orbit(dyn.g)
                 strips.append(self._pad(orbit + centre))

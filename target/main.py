@@ -42,6 +42,12 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
     try:
         pub = session.declare_publisher(keys.pose(spec.name), congestion_control=zenoh.CongestionControl.DROP,
                                         priority=zenoh.Priority.REAL_TIME, express=True)
+        # A pinned target is also the virtual leader of the w1 consensus: it publishes its own
+        # path parameter w1_L(t) = start + rate t for the robots that hear it.
+        leader = s.leader
+        leader_pub = None if leader is None else session.declare_publisher(
+            keys.leader(spec.name), congestion_control=zenoh.CongestionControl.DROP,
+            priority=zenoh.Priority.REAL_TIME, express=True)
         token = session.liveliness().declare_token(keys.alive("target", spec.name))
         if epoch is None:
             epoch = fetch_epoch(session, keys.epoch, stop, say)
@@ -64,6 +70,9 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
             if spec.noise_std > 0:
                 p = tuple(c + noise.gauss(0.0, spec.noise_std) for c in p)
             pub.put(protocol.encode(protocol.Pose(protocol.VERSION, inc, seq, t, time.time(), list(p))))
+            if leader_pub is not None:
+                leader_pub.put(protocol.encode(protocol.Leader(protocol.VERSION, inc, seq, t, time.time(),
+                                                               [leader.parameter(t)])))
             seq += 1
             k += 1
         token.undeclare()

@@ -25,11 +25,12 @@ def test_prediction_and_hold():
     t, link = table()
     link.arrive(msg(10, 1.0, 7.0, 4.0), now=1001.01, t_sim=1.0)
     t.release(1001.02, 1.1)
-    assert t.values_at(1.1) == ([(pytest.approx(7.3), 0.5)], [(pytest.approx(4.2), 1.0)])
+    assert t.values_at(1.1) == [[(pytest.approx(7.3), 0.5)], [(pytest.approx(4.2), 1.0)]]
+    assert t.sums_at(1.1) == (1, (pytest.approx(6.8), pytest.approx(3.2)))
     held, link = table(predict=False)
     link.arrive(msg(10, 1.0, 7.0, 4.0), now=1001.01, t_sim=1.0)
     held.release(1001.02, 1.1)
-    assert held.values_at(1.1) == ([(7.0, 0.5)], [(4.0, 1.0)])
+    assert held.values_at(1.1) == [[(7.0, 0.5)], [(4.0, 1.0)]]
 
 
 def test_losses_are_gaps_in_one_incarnations_sequence():
@@ -58,4 +59,4 @@ def test_a_silent_neighbour_leaves_the_sum():
     t.release(1001.0, 1.2)
     assert t.active == 1
     t.release(1002.0, 1.6)
-    assert t.active == 0 and t.values_at(1.6) == ([], [])
+    assert t.active == 0 and t.values_at(1.6) == [[], []]

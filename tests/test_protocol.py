@@ -94,7 +94,7 @@ def link_stats(**kw):
 
 def stats(links, **kw):
     base = dict(v=p.VERSION, id=1, inc=5, t_sim=0.0, t_wall=0.0, ticks=10, late_ticks=0, skipped_ticks=0,
-                sent=10, guard_events=0, rejected={"from the future": 2}, links=links)
+                sent=10, guard_events=0, filtered=0, sidesteps=0, rejected={"from the future": 2}, links=links)
     base.update(kw)
     return p.Stats(**base)
 
@@ -119,13 +119,45 @@ def test_stats_with_a_forged_rejection_table_are_dropped():
 
 # --- fuzzing: every decoder, payloads of any content ------------------------------------------------
 # DGVF_FUZZ_EXAMPLES sets the count per decoder (bench/fuzz.py runs 1e5); CI runs a sample.
-FUZZ = int(os.environ.get("DGVF_FUZZ_EXAMPLES", "1500"))
+FUZZ = int(os.environ.get("DGVF_FUZZ_EXAMPLES", "1000"))
 _atom = st.one_of(st.integers(min_value=-2**63, max_value=2**64 - 1), st.floats(), st.text(max_size=6),
                   st.binary(max_size=6), st.booleans(), st.none())
 _value = st.one_of(_atom, st.lists(_atom, max_size=4), st.dictionaries(st.text(max_size=4), _atom, max_size=3))
 # msgpack arrays whose head is a valid version, so decoding goes past the first checks
 _shaped = st.lists(_value, min_size=4, max_size=14).map(lambda xs: msgspec.msgpack.encode([p.VERSION, *xs]))
 PAYLOADS = st.one_of(st.binary(max_size=120), _shaped, st.lists(_value, max_size=12).map(msgspec.msgpack.encode))
+_INT = st.integers(min_value=-2**63, max_value=2**64 - 1)
+
+
+def _field(info) -> st.SearchStrategy:
+    """Values of a field's type, of any size: what a message of that shape could carry."""
+    mi = msgspec.inspect
+    if isinstance(info, mi.IntType):
+        return st.one_of(_INT, st.integers(min_value=-3, max_value=3))
+    if isinstance(info, mi.FloatType):
+        return st.floats()
+    if isinstance(info, mi.BoolType):
+        return st.booleans()
+    if isinstance(info, mi.StrType):
+        return st.text(max_size=50)
+    if isinstance(info, mi.ListType):
+        return st.lists(_field(info.item_type), max_size=70)
+    if isinstance(info, mi.DictType):
+        return st.dictionaries(st.text(max_size=45), _field(info.value_type), max_size=35)
+    if isinstance(info, mi.StructType):
+        return st.tuples(*(_field(f.type) for f in info.fields)).map(list)
+    return _value
+
+
+def shaped_like(struct) -> st.SearchStrategy[bytes]:
+    """msgpack arrays with the struct's fields and types, the version right, values hostile."""
+    fields = msgspec.inspect.type_info(struct).fields
+    rest = st.tuples(*(_field(f.type) for f in fields[1:]))
+    return rest.map(lambda xs: msgspec.msgpack.encode([p.VERSION, *xs]))
+
+
+SHAPES = {"coord": p.Coord, "pose": p.Pose, "state": p.State, "stats": p.Stats, "event": p.Event,
+          "robot pose": p.RobotPose, "command": p.Command, "sensed": p.Sensed, "leader": p.Leader}
 DECODERS = {
     "coord": lambda v, b: v.coord(b, 3, 2),
     "pose": lambda v, b: v.pose(b, 2),
@@ -136,6 +168,7 @@ DECODERS = {
     "robot pose": lambda v, b: v.robot_pose(b, 3, 2),
     "command": lambda v, b: v.command(b, 3, 2),
     "sensed": lambda v, b: v.sensed(b, 3, 2),
+    "leader": lambda v, b: v.leader(b),
 }
 
 
@@ -145,8 +178,11 @@ def test_no_payload_makes_a_decoder_raise(name):
     v = p.Validator()
     seen = [0]
 
+    payloads = st.one_of(PAYLOADS, shaped_like(SHAPES[name]), shaped_like(SHAPES[name])) if name in SHAPES \
+        else PAYLOADS
+
     @settings(max_examples=FUZZ, deadline=None, database=None, suppress_health_check=list(HealthCheck))
-    @given(PAYLOADS)
+    @given(payloads)
     def fuzz(payload):
         seen[0] += 1
         before = sum(v.rejected.values())

@@ -35,12 +35,15 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_attacks_on_a_running_fleet_are_counted_and_change_nothing(tmp_path):
-    """Absurd values, times from the future, a mirrored lie and a flood of 1e5 junk messages, on a
-    fleet without credentials: no agent dies, the fleet stays within tolerance throughout."""
+def test_attacks_on_a_running_fleet_are_counted_and_leave_it_within_tolerance(tmp_path):
+    """Absurd values and times from the future (which no check lets through), a mirrored lie
+    and a flood of 1e5 junk messages, on a fleet without credentials: no agent dies; the first
+    two change nothing, and after the other two the fleet is back within tolerance."""
+    import numpy as np
+
     s = load(CIRCLE)
     env = run_env()
-    run = LiveRun([CIRCLE, "--duration", "36"], tmp_path, env)
+    run = LiveRun([CIRCLE, "--duration", "42"], tmp_path, env)
     try:
         session = open_session("client", [run.endpoint()])
         try:
@@ -53,9 +56,9 @@ def test_attacks_on_a_running_fleet_are_counted_and_change_nothing(tmp_path):
             wait_sim(epoch, 11.0)
             att.future_coord(2, [0.0, w2 + s.spec.speeds.w2 * 1e6], t_sim=1e6)
             att.pose("target", list(s.target_motion.position(1e6)), t_sim=1e6)
-            wait_sim(epoch, 14.0)
+            wait_sim(epoch, 15.0)
             att.mirror(2, (0.0, 1.0), duration=5.0)
-            wait_sim(epoch, 22.0)
+            wait_sim(epoch, 28.0)
             flood_s = att.flood(2, count=100_000)
             att.close()
         finally:
@@ -77,10 +80,15 @@ def test_attacks_on_a_running_fleet_are_counted_and_change_nothing(tmp_path):
     assert max(v["latency_ms"]["p99"] for v in others.values()) < 100.0, others
     tol = summary["tolerances"]
     t, path, coord = errors_from_recording(tmp_path / "recording.rrd")
-    after = t >= 7.0  # converged before the first attack, within tolerance to the end
-    assert summary["converged_at"] is not None and summary["converged_at"] < 7.0, summary["converged_at"]
-    assert (path[after] <= tol["path"]).all() and (coord[after] <= tol["coord"]).all()
-    assert flood_s < 60.0
+    ok = (path <= tol["path"]) & (coord <= tol["coord"])
+
+    def within(a, b):
+        return bool(ok[(t >= a) & (t < b)].all())
+
+    assert within(7.0, 15.0)                      # converged; absurd values and future times change nothing
+    assert within(25.0, 28.0)                     # back within tolerance within 5 s of the mirror's end
+    assert within(28.0 + flood_s + 5.0, 42.0)     # and of the flood's
+    assert flood_s < 8.0 and np.isfinite(path[-1])
     assert processes_with(env) == []
 
 

@@ -13,12 +13,15 @@ message can drive a robot anywhere:
   the largest |w*|) plus the workspace diagonal over the smallest nonzero |f_k'|;
 - w_rate[k]: |w_k' - w_k*'| <= R_k, from the field: |sum_j k_j phi_j f_k,j'| <= k_max Phi |f_k'|_max
   with Phi = twice the largest initial path error (at least 1 m), plus the consensus term
-  kc_k d_max E_k, E_k = twice the largest initial coordination error plus 4 pi;
+  (kc_k d_max + kc_L) E_k, E_k = twice the largest initial coordination error plus 4 pi (kc_L: a
+  pinned target's gain, on w1);
 - workspace: a box that holds the target and every robot: the initial positions, the paths and
   orbits over the nominal w range of the run, and the target's motion, inflated by half its size
   (at least 1 m) on every side;
 - target_speed: twice the target's largest speed over the run plus 0.05 m/s (5 x the typical
-  speed of a random walk).
+  speed of a random walk);
+- robot_speed: what a robot's reported pose may move at: twice its model's v_max (plus 0.05 m/s),
+  or, without one, twice the field's nominal speed plus k_max Phi.
 
 Everything here is plain Python on the scalar backend: robot processes compute it at start.
 """
@@ -41,7 +44,8 @@ class Limits:
     w_rate: tuple[float, ...]               # 1/s, per virtual coordinate
     workspace: tuple[tuple[float, ...], tuple[float, ...]]   # (lo, hi) corners, m
     target_speed: float                     # m/s
-    orbit_reach: float                      # m, largest |g|: how far a robot may be from f
+    orbit_reach: float                      # m, largest |f_2| + ... + |f_m|: how far a robot may be from f
+    robot_speed: float = math.inf           # m/s, a robot's own top speed (its reported pose)
 
     def inside(self, p, margin: float = 0.0) -> bool:
         lo, hi = self.workspace
@@ -66,19 +70,17 @@ def _per_coordinate(value, derived: tuple[float, ...]) -> tuple[float, ...]:
 
 
 def derive(s: Scenario) -> Limits:
-    spec, n = s.spec, s.n
+    spec, n, m = s.spec, s.n, s.m
     T = spec.duration
-    speeds = (spec.speeds.w1, spec.speeds.w2)
-    refs = (s.w1_ref, s.w2_ref)
-    kcs = (spec.gains.kc1, spec.gains.kc2)
+    speeds, refs, kcs = s.speeds, s.w_ref, s.kc
     init = [s.initial_state(i) for i in range(s.count)]
-    w0 = [[y[n + 1 + k] for y in init] for k in range(2)]
+    w0 = [[y[n + 1 + k] for y in init] for k in range(m)]
 
     points = [y[:n] for y in init]
-    df_max, df_min_nonzero, reach = [0.0, 0.0], [math.inf, math.inf], 0.0
+    df_max, df_min_nonzero, reach = [0.0] * m, [math.inf] * m, 0.0
     sampled: dict = {}  # curve -> jets, so a curve shared by a group is sampled once
 
-    def sample(curve, lo: float, hi: float, m: int):
+    def sample(curve, lo: float, hi: float, k: int):
         key = (curve, lo, hi)
         if key not in sampled:
             jets = [curve.jet(w, SCALAR) for w in _grid(lo, hi, 3)]
@@ -87,25 +89,32 @@ def derive(s: Scenario) -> Limits:
             sampled[key] = jets
             for _, dp, _ in jets:
                 speed = math.sqrt(sum(c * c for c in dp[:n]))
-                df_max[m] = max(df_max[m], speed)
+                df_max[k] = max(df_max[k], speed)
                 if speed > 1e-9:
-                    df_min_nonzero[m] = min(df_min_nonzero[m], speed)
+                    df_min_nonzero[k] = min(df_min_nonzero[k], speed)
         return sampled[key]
 
     for g in s.groups:
         ids = range(g.start, g.stop)
         # the nominal w range of the run, for the group: from the smallest start to the largest end
-        ranges = [(min(min(w0[m][i], refs[m][i]) for i in ids) - 1.0,
-                   max(max(w0[m][i], refs[m][i]) for i in ids) + abs(speeds[m]) * T + 1.0) for m in range(2)]
+        ranges = [(min(min(w0[k][i], refs[k][i]) for i in ids) - 1.0,
+                   max(max(w0[k][i], refs[k][i]) for i in ids) + abs(speeds[k]) * T + 1.0) for k in range(m)]
         for i in ids:
             dyn = s.robot_dynamics(i)
-            orbit = sample(dyn.g, 0.0, dyn.g.period, 1) if dyn.g.period else sample(dyn.g, *ranges[1], 1)
-            reach = max(reach, max(math.sqrt(sum(c * c for c in p[:n])) for p, _, _ in orbit))
-            if dyn.f is not None:
-                path = sample(dyn.f, *ranges[0], 0)
+            extent = 0.0   # how far the behaviours k >= 2 take a robot from f(w1)
+            orbits = []
+            for k in range(1, m):
+                c = dyn.curves[k]
+                jets = sample(c, 0.0, c.period, k) if c.period else sample(c, *ranges[k], k)
+                extent += max(math.sqrt(sum(x * x for x in p[:n])) for p, _, _ in jets)
+                orbits.append(jets)
+            reach = max(reach, extent)
+            if dyn.curves[0] is not None:
+                path = sample(dyn.curves[0], *ranges[0], 0)
                 points.extend(p[:n] for p, _, _ in path[:: max(1, len(path) // 48)])
                 start = path[0][0]
-                points.extend(tuple(a + b for a, b in zip(start[:n], p[:n], strict=True)) for p, _, _ in orbit[::10])
+                points.extend(tuple(a + b for a, b in zip(start[:n], p[:n], strict=True))
+                              for p, _, _ in orbits[0][::10])
     motion = s.target_motion
     target_speed = 0.05
     if motion is not None:
@@ -134,24 +143,28 @@ def derive(s: Scenario) -> Limits:
     phi0 = 0.0
     for i, y in enumerate(init):
         dyn = s.robot_dynamics(i)
-        if dyn.f is None:
-            centre = motion.position(0.0) if motion is not None else (0.0,) * n
-        else:
-            centre = dyn.f.jet(y[n + 1], SCALAR)[0][:n]
-        orbit = dyn.g.jet(y[n + 2], SCALAR)[0][:n]
-        phi0 = max(phi0, math.dist(y[:n], [c + o for c, o in zip(centre, orbit, strict=True)]))
+        target = (motion.position(0.0), None) if dyn.curves[0] is None and motion is not None else None
+        if dyn.curves[0] is None and target is None:
+            continue
+        phi0 = max(phi0, math.sqrt(sum(c * c for c in dyn.field(y, target, SCALAR).phi)))
     phi_bound = max(1.0, 2.0 * phi0)
     d_max = max(len(nb) for nb in s.graph.neighbours) if s.count > 1 else 0
     k_max = max(max(g.dynamics.k) for g in s.groups)
     deviation, rate = [], []
-    for m in range(2):
-        e = [w0[m][i] - refs[m][i] for i in range(s.count)]
+    for k in range(m):
+        e = [w0[k][i] - refs[k][i] for i in range(s.count)]
         spread = max(e) - min(e)
         e0 = max((abs(e[a] - e[b]) for a, b in s.graph.edges), default=0.0)
-        big_ref = max(abs(r) for r in refs[m])
-        slope = df_min_nonzero[m] if math.isfinite(df_min_nonzero[m]) else 1.0
+        big_ref = max(abs(r) for r in refs[k])
+        slope = df_min_nonzero[k] if math.isfinite(df_min_nonzero[k]) else 1.0
         deviation.append(10.0 * max(2 * math.pi, spread, big_ref) + diagonal / max(slope, 0.1))
-        rate.append(k_max * phi_bound * df_max[m] + kcs[m] * d_max * (2.0 * e0 + 4 * math.pi) + 1.0)
+        pull = kcs[k] * d_max + (s.leader.kc if (k == 0 and s.leader is not None) else 0.0)
+        rate.append(k_max * phi_bound * df_max[k] + pull * (2.0 * e0 + 4 * math.pi) + 1.0)
+    # a robot's own speed (its reported pose): its model's limit, else the field's largest
+    nominal = max(sum(abs(speeds[k]) * df_max[k] for k in range(m)), 0.0)
+    v_limits = [g.dynamics.model.v_max for g in s.groups]
+    robot_speed = 2.0 * max(v_limits) + 0.05 if all(math.isfinite(v) for v in v_limits) \
+        else 2.0 * (nominal + k_max * phi_bound) + 0.05
     return Limits(
         clock_skew=lim.clock_skew,
         w_deviation=_per_coordinate(lim.w_deviation, tuple(deviation)),
@@ -159,4 +172,5 @@ def derive(s: Scenario) -> Limits:
         workspace=box,
         target_speed=float(lim.target_speed) if lim.target_speed is not None else target_speed,
         orbit_reach=reach,
+        robot_speed=robot_speed,
     )

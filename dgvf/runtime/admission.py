@@ -72,7 +72,8 @@ class CoordAdmission:
         lim = self.limits
         if (late := _untimely(msg, t_now, wall_now, self.lead, lim.clock_skew)) is not None:
             return late
-        for w, s, r, bound in zip(msg.w, self.speeds, self.ref, lim.w_deviation, strict=True):
+        # the bounds of the first len(ref) coordinates: a pinned target's leader has w1 only
+        for w, s, r, bound in zip(msg.w, self.speeds, self.ref, lim.w_deviation[:len(self.ref)], strict=True):
             if abs(w - s * msg.t_sim - r) > bound:
                 return "out of range"
         last = self.seen.get(msg.inc)
@@ -85,7 +86,7 @@ class CoordAdmission:
                 return "replayed"  # a newer number with an older time: not from a real sender
             if _too_many(msg.seq, seq, dt, self.period):
                 return "unreachable"
-            for w, w0, s, rate in zip(msg.w, w_last, self.speeds, lim.w_rate, strict=True):
+            for w, w0, s, rate in zip(msg.w, w_last, self.speeds, lim.w_rate[:len(self.ref)], strict=True):
                 if abs(w - w0 - s * dt) > rate * dt + 1e-9 * (1.0 + abs(w)):
                     return "unreachable"
         return None
@@ -114,10 +115,14 @@ class PoseAdmission:
         last = self.seen.get(msg.inc)
         if last is not None:
             seq, t, p = last
-            if msg.seq <= seq or msg.t_sim < t:
+            if msg.seq is None:  # a message without sequence numbers (ROS): ordered by time alone
+                if msg.t_sim <= t:
+                    return "replayed"
+            elif msg.seq <= seq or msg.t_sim < t:
                 return "replayed"
-            if _too_many(msg.seq, seq, msg.t_sim - t, self.period) or \
-                    math.dist(msg.p, p) > self.speed * (msg.t_sim - t) + self.jitter:
+            elif _too_many(msg.seq, seq, msg.t_sim - t, self.period):
+                return "unreachable"
+            if math.dist(msg.p, p) > self.speed * (msg.t_sim - t) + self.jitter:
                 return "unreachable"
         return None
 

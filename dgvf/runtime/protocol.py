@@ -136,6 +136,7 @@ class State(msgspec.Struct, array_like=True, frozen=True):
     neighbours: int   # neighbours in the consensus sum now
     substeps: int     # integrator steps in the last tick
     holding: bool     # the loop guard holds the last good state (a failed or out-of-bounds step)
+    stopped: bool     # external plant: no fresh pose, the robot is told to stop
 
 
 class LinkStats(msgspec.Struct, array_like=True, frozen=True):
@@ -163,8 +164,22 @@ class Stats(msgspec.Struct, array_like=True, frozen=True):
     skipped_ticks: int        # deadlines missed entirely
     sent: int
     guard_events: int         # steps the loop guard refused (state held)
+    filtered: int             # ticks the safety filter changed the command (external plant)
+    sidesteps: int            # ... of which it broke a deadlock
     rejected: dict[str, int]  # every input this agent dropped, by reason
     links: list[LinkStats]
+
+
+class Leader(msgspec.Struct, array_like=True, frozen=True):
+    """A pinned target's own path parameter w1_L(t), on ``target/<name>/leader``: the virtual
+    leader of the w1 consensus for the robots that hear it."""
+
+    v: int
+    inc: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    w: list[float]    # [w1_L]
 
 
 class RobotPose(msgspec.Struct, array_like=True, frozen=True):
@@ -283,6 +298,7 @@ _pose_decoder = msgspec.msgpack.Decoder(Pose)
 _state_decoder = msgspec.msgpack.Decoder(State)
 _stats_decoder = msgspec.msgpack.Decoder(Stats)
 _event_decoder = msgspec.msgpack.Decoder(Event)
+_leader_decoder = msgspec.msgpack.Decoder(Leader)
 _robot_pose_decoder = msgspec.msgpack.Decoder(RobotPose)
 _command_decoder = msgspec.msgpack.Decoder(Command)
 _sensed_decoder = msgspec.msgpack.Decoder(Sensed)
@@ -372,8 +388,8 @@ class Validator:
             return self.reject("sender does not match key")
         if not _finite(msg.t_sim, msg.t_wall):
             return self.reject("not finite")
-        counters = [msg.ticks, msg.late_ticks, msg.skipped_ticks, msg.sent, msg.guard_events,
-                    *msg.rejected.values()]
+        counters = [msg.ticks, msg.late_ticks, msg.skipped_ticks, msg.sent, msg.guard_events, msg.filtered,
+                    msg.sidesteps, *msg.rejected.values()]
         if len(msg.rejected) > 32 or any(len(r) > 40 for r in msg.rejected):
             return self.reject("malformed")
         lat_bins = len(LATENCY_EDGES_MS) - 1
@@ -384,6 +400,18 @@ class Validator:
                          link.stale, *link.latency, *link.age]
         if min(counters, default=0) < 0 or not 0 <= msg.inc < _U32:
             return self.reject("bad counter")
+        return msg
+
+    def leader(self, payload: bytes) -> Leader | None:
+        msg = self._decode(_leader_decoder, payload, MAX_COORD_BYTES)
+        if msg is None:
+            return None
+        if len(msg.w) != 1:
+            return self.reject("wrong length")
+        if not (0 <= msg.inc < _U32 and msg.seq >= 0):
+            return self.reject("bad counter")
+        if not _finite(msg.t_sim, msg.t_wall, *msg.w):
+            return self.reject("not finite")
         return msg
 
     def robot_pose(self, payload: bytes, sender: int, n: int) -> RobotPose | None:

@@ -29,8 +29,8 @@ class Pose:
     t_sim: float
     p: tuple[float, ...]
     theta: float
-    inc: int = 0      # dgvf format only (ROS messages carry neither)
-    seq: int = 0
+    inc: int | None = None   # dgvf format only: ROS messages carry neither
+    seq: int | None = None
 
 
 @dataclass(frozen=True)

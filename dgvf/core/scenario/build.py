@@ -691,8 +691,9 @@ class _Builder:
         lim = self.spec.limits
         for name in ("w_deviation", "w_rate"):
             v = getattr(lim, name)
-            if isinstance(v, list) and len(v) != 2:
-                self.fail(f"limits.{name}", f"give one value or one per virtual coordinate (2), not {len(v)}")
+            m = 2 + len(self.spec.behaviours)
+            if isinstance(v, list) and len(v) != m:
+                self.fail(f"limits.{name}", f"give one value or one per virtual coordinate ({m}), not {len(v)}")
         if lim.workspace is not None:
             lo, hi = lim.workspace
             if len(lo) != self.n or len(hi) != self.n:

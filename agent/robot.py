@@ -1,0 +1,130 @@
+"""The controller-only agent's robot: its measured pose in, its command out (external plant).
+
+Every tick the agent takes the newest admitted pose of its robot (from `dgvf plant`, a motion
+capture system or the robot's odometry, in the scenario's `plant.format`), puts it into the
+closed loop, computes the command of its model from the field at that pose (a unicycle's
+(v, omega[, z']), a single integrator's velocity), passes it through the safety filter when the
+scenario asks for one (dgvf.core.safety, from the robots the sensor sees), and publishes it on
+the robot's command key.
+
+Stale poses: the last pose is held for `plant.pose_timeout`; after that the robot is told to
+stop (a zero command, every tick), because a real robot must not run on with an old command, and
+the telemetry says so (`stopped`). The first fresh pose starts it again.
+"""
+
+from __future__ import annotations
+
+import math
+
+from dgvf.core.safety import SafetyFilter, point_to_unicycle, unicycle_point, unicycle_to_point
+from dgvf.core.scenario.build import Scenario
+from dgvf.runtime.admission import PoseAdmission
+from dgvf.runtime.protocol import Validator
+from dgvf.runtime.robot_io import RobotIO
+
+POSE_RING, SENSED_RING = 8, 4
+
+
+class Robot:
+    def __init__(self, s: Scenario, i: int, limits, lead: float, validator: Validator, rejected):
+        plant, safety = s.spec.plant, s.spec.safety
+        self.s, self.i, self.n = s, i, s.n
+        self.io = RobotIO(s, i)
+        self.validator = validator
+        self.rejected = rejected
+        self.unicycle = self.io.unicycle
+        self.admission = PoseAdmission(limits, limits.robot_speed, plant.pose_noise_std, lead,
+                                       1.0 / plant.pose_rate_hz)
+        self.pose_timeout = plant.pose_timeout
+        self.pose = None            # the newest admitted pose (robot_io.Pose)
+        self.sensed = None          # (t_sim, others) from the robot's sensor
+        self.filter = None
+        if safety.distance > 0:
+            self.filter = SafetyFilter(safety.distance, safety.gamma,
+                                       lookahead=safety.lookahead if self.unicycle else 0.0)
+        self.stopped = True         # no fresh pose: the robot is told to stop
+        self.filtered = self.sidesteps = 0   # ticks the filter changed the command, or broke a deadlock
+        self.nearest = math.inf     # m, the closest robot the sensor saw last
+
+    def declare(self, session) -> None:
+        import zenoh
+        from zenoh.handlers import RingChannel
+
+        self.pose_sub = session.declare_subscriber(self.io.pose_key, RingChannel(POSE_RING))
+        self.sensed_sub = session.declare_subscriber(self.io.sensed_key, RingChannel(SENSED_RING)) \
+            if self.filter is not None else None
+        self.cmd_pub = session.declare_publisher(self.io.cmd_key, congestion_control=zenoh.CongestionControl.DROP,
+                                                 priority=zenoh.Priority.REAL_TIME, express=True)
+
+    def receive(self, now: float, t: float) -> None:
+        while (sample := self.pose_sub.try_recv()) is not None:
+            self.accept_pose(sample.payload.to_bytes(), now, t)
+        if self.sensed_sub is not None:
+            while (sample := self.sensed_sub.try_recv()) is not None:
+                self.accept_sensed(sample.payload.to_bytes(), t)
+
+    def accept_pose(self, payload: bytes, now: float, t: float) -> str | None:
+        pose = self.io.decode_pose(payload, self.validator)
+        if pose is None:
+            return self.validator.last
+        reason = self.admission.check(pose, t, now)
+        if reason is not None:
+            self.rejected[reason] += 1
+            return reason
+        self.admission.admit(pose)
+        if self.pose is None or pose.t_sim > self.pose.t_sim:
+            self.pose = pose
+        return None
+
+    def accept_sensed(self, payload: bytes, t: float) -> None:
+        msg = self.validator.sensed(payload, self.i, self.n)
+        if msg is not None and msg.t_sim <= t + self.admission.lead:
+            self.sensed = (msg.t_sim, msg.others)
+
+    def fresh(self, t: float) -> bool:
+        """Whether the pose is recent enough to act on; also sets ``stopped``."""
+        self.stopped = self.pose is None or t - self.pose.t_sim > self.pose_timeout
+        return not self.stopped
+
+    def command(self, loop, t: float) -> tuple[float, ...]:
+        """The command for the loop's state at time t (the measured pose), filtered; zero when the
+        pose is stale or the field cannot be evaluated."""
+        zero = (0.0,) * self.io.command_size
+        if self.stopped:
+            return zero
+        u = loop.command(t)
+        if u is None:
+            return zero
+        if self.filter is None:
+            return u
+        return self._filter(u, loop.y, t)
+
+    def _filter(self, u: tuple[float, ...], y: tuple, t: float) -> tuple[float, ...]:
+        others = []
+        if self.sensed is not None and t - self.sensed[0] <= self.pose_timeout:
+            others = self.sensed[1]
+        n, la = self.n, self.filter.lookahead
+        if self.unicycle:  # filter the point ahead of the robot, which moves like a single integrator
+            theta = y[n]
+            ux, uy = unicycle_to_point(u[0], u[1], theta, la)
+            u_point = (ux, uy) if n == 2 else (ux, uy, u[2])
+            rel = []
+            for o in others:
+                jx, jy = unicycle_point(o[0], o[1], o[n], la)  # the other's point, relative to our centre
+                mine = unicycle_point(0.0, 0.0, theta, la)
+                rel.append((jx - mine[0], jy - mine[1], *o[2:n]))
+        else:
+            u_point, rel = u, [tuple(o[:n]) for o in others]
+        out = self.filter(u_point, rel)
+        self.nearest = out.nearest
+        if out.active:
+            self.filtered += 1
+        if out.sidestep:
+            self.sidesteps += 1
+        if not self.unicycle:
+            return out.u
+        v, w = point_to_unicycle(out.u[0], out.u[1], y[n], la)
+        return (v, w) if n == 2 else (v, w, out.u[2])
+
+    def publish(self, t: float, u: tuple[float, ...]) -> None:
+        self.cmd_pub.put(self.io.encode_command(t, u), attachment=self.io.attachment)
