@@ -118,3 +118,7 @@ def add_commands(sub) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (as for `dgvf sim`)")
     p.set_defaults(func=cmd_run)
+
+    from dgvf.runtime.containers.cli import add_command as add_up
+
+    add_up(sub)

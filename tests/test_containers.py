@@ -1,0 +1,454 @@
+"""Containers (`dgvf up`): the generator, sites, the fault schedule, and real runs in Docker.
+
+The tests that need Docker run real images, containers, routers and faults. They are skipped
+only where `docker` is not installed, and fail where it is installed but does not work.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import signal
+import subprocess
+import threading
+import time
+import tomllib
+import uuid
+from pathlib import Path
+
+import pytest
+
+from dgvf.core.scenario.build import ScenarioError, load
+from dgvf.runtime.containers import chaos, compose, recovery
+from dgvf.runtime.containers import docker as dk
+from dgvf.runtime.containers import images as im
+from dgvf.runtime.containers.driver import Deployment, cut_sites, steps
+from dgvf.runtime.containers.scenario import prepare, to_toml
+from dgvf.runtime.containers.up import Options, plan_for, write
+from runtime_helpers import DGVF, processes_with, run_env, wait_until
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILTIN = ROOT / "dgvf" / "core" / "scenarios" / "paper-experiment-circle.toml"
+
+SCHEDULE = """
+[[faults.schedule]]
+kind = "kill"
+at = 15.0
+duration = 5.0
+robots = [2]
+
+[[faults.schedule]]
+kind = "partition"
+at = 35.0
+duration = 10.0
+groups = [[0, 1, 2], [3, 4]]
+"""
+
+
+def generate(tmp_path: Path, scenario: str, **opts) -> tuple[compose.Plan, Path]:
+    o = Options(scenario=scenario, **opts)
+    cache = tmp_path / "cache"
+    prepared = prepare(scenario, o.all_overrides(), cache_dir=cache)
+    plan = plan_for(prepared, o, cache)
+    return plan, write(plan, prepared, cache, tmp_path, "docker-compose.yml", "test")
+
+
+# --- the generator ---------------------------------------------------------------------------
+
+def test_the_checked_in_compose_file_is_what_the_generator_writes(tmp_path):
+    out = tmp_path / "deploy" / "docker-compose.yml"
+    proc = subprocess.run([*DGVF, "up", "paper-experiment-circle", "--write-compose", str(out)],
+                          capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == f"compose file: {out}"
+    mine = out.read_text().replace(str(out), "deploy/docker-compose.yml")
+    assert mine == (ROOT / "deploy" / "docker-compose.yml").read_text(), \
+        "regenerate: dgvf up paper-experiment-circle --write-compose deploy/docker-compose.yml"
+    assert sorted(p.name for p in out.parent.iterdir()) == ["docker-compose.yml"]  # nothing else to mount
+
+
+def test_one_site_has_a_router_barrier_target_monitor_and_an_agent_per_robot(tmp_path):
+    plan, path = generate(tmp_path, "paper-experiment-circle")
+    services = compose.services(plan)
+    assert list(services) == ["router-a", "barrier", "target", "monitor", *(f"agent-{i}" for i in range(5))]
+    assert services["router-a"]["image"].endswith("dgvf-zenohd:latest}")
+    assert "--connect" not in services["router-a"]["command"]
+    assert services["monitor"]["volumes"] == ["${DGVF_OUT:-./out}:/out"]
+    assert services["monitor"]["command"][-6:] == ["--until", "60", "--record", "/out/recording.rrd",
+                                                   "--summary", "/out/summary.json"]
+    for i in range(5):
+        cmd = services[f"agent-{i}"]["command"]
+        assert cmd[:3] == ["agent", "--scenario", "paper-experiment-circle"]
+        assert cmd[cmd.index("--connect") + 1] == "tcp/router-a:7447" and cmd[-2:] == ["--id", str(i)]
+        assert "--epoch" not in cmd  # the barrier gives the epoch
+    ok = subprocess.run(["docker-compose", "-f", str(path), "config", "-q"], capture_output=True, text=True) \
+        if _which("docker-compose") else None
+    assert ok is None or ok.returncode == 0, ok.stderr
+
+
+def _which(name: str) -> bool:
+    import shutil
+
+    return shutil.which(name) is not None
+
+
+def test_two_sites_link_their_routers_and_each_robot_uses_its_own_sites_router(tmp_path):
+    plan, _ = generate(tmp_path, "paper-experiment-circle", sites=2)
+    assert [(s.name, s.robots) for s in plan.sites] == [("a", (0, 1, 2)), ("b", (3, 4))]
+    doc = compose.document(plan)
+    svc = doc["services"]
+    assert set(doc["networks"]) == {"site-a", "site-b", "wan"}
+    assert svc["router-a"]["networks"] == ["site-a", "wan"] and svc["router-b"]["networks"] == ["site-b", "wan"]
+    cmd = svc["router-b"]["command"]
+    assert cmd[cmd.index("--connect") + 1] == "tcp/router-a:7447"
+    assert "--no-multicast-scouting" in cmd
+    for i, site in ((0, "a"), (2, "a"), (3, "b"), (4, "b")):
+        agent = svc[f"agent-{i}"]
+        assert agent["networks"] == [f"site-{site}"]
+        assert agent["command"][agent["command"].index("--connect") + 1] == f"tcp/router-{site}:7447"
+    for role in ("barrier", "target", "monitor"):
+        assert svc[role]["networks"] == ["site-a"]
+
+
+def test_sites_split_in_near_equal_parts_or_by_explicit_lists():
+    assert [s.robots for s in compose.split(5, 2)] == [(0, 1, 2), (3, 4)]
+    assert [s.robots for s in compose.split(7, 3)] == [(0, 1, 2), (3, 4), (5, 6)]
+    assert [(s.name, s.robots) for s in compose.split(5, explicit={"b": [1, 4]})] == [("a", (0, 2, 3)), ("b", (1, 4))]
+    with pytest.raises(compose.SiteError, match="--sites 6: between 1 and 5"):
+        compose.split(5, 6)
+    with pytest.raises(compose.SiteError, match="no robot 9"):
+        compose.split(5, explicit={"b": [9]})
+    with pytest.raises(compose.SiteError, match="robot 1 is already in site b"):
+        compose.split(5, explicit={"b": [1], "c": [1]})
+    with pytest.raises(compose.SiteError, match="site a has no robots"):
+        compose.split(2, explicit={"b": [0, 1]})
+
+
+def test_bad_sites_exit_2_with_the_option_named():
+    proc = subprocess.run([*DGVF, "up", "paper-experiment-circle", "--site", "b=7", "--write-compose", "/dev/null"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "--site b=...: no robot 7" in proc.stderr
+
+
+# --- the scenario the containers read, and its schedule ---------------------------------------
+
+def test_the_schedule_is_parsed_and_the_containers_get_the_scenario_without_it(tmp_path):
+    user = tmp_path / "user" / "circle.toml"
+    user.parent.mkdir()
+    user.write_text(BUILTIN.read_text() + SCHEDULE)
+    with pytest.raises(ScenarioError, match="faults"):
+        load(user)  # the schema does not know the schedule yet: the containers must not see it
+    prepared = prepare(str(user))
+    kill, part = prepared.schedule
+    assert (kill.kind, kill.at, kill.duration, kill.robots, kill.heals_at) == ("kill", 15.0, 5.0, (2,), 20.0)
+    assert (part.kind, part.groups, part.key) == ("partition", ((0, 1, 2), (3, 4)), "faults.schedule[1]")
+    copy = tomllib.loads(prepared.stripped_text)
+    assert copy == tomllib.loads(BUILTIN.read_text())  # all else kept, value for value
+    assert load(BUILTIN).spec == prepared.scenario.spec
+    plan, path = generate(tmp_path / "run", str(user))
+    agent = compose.services(plan)["agent-0"]
+    assert agent["command"][:3] == ["agent", "--scenario", "/scenario/circle.toml"]
+    assert agent["volumes"] == [f"{user.parent}:/scenario:ro", "./scenario/circle.toml:/scenario/circle.toml:ro"]
+    assert tomllib.loads((path.parent / "scenario" / "circle.toml").read_text()) == copy
+
+
+def test_the_toml_writer_keeps_every_value():
+    raw = {"name": "a \"quoted\" ñame", "x": 1, "y": -2.5e-300, "z": [1.0, float("inf")], "b": True,
+           "t": {"inner": {"deep": "v", "list": [{"k": 1}]}, "weird key": 3}, "e": {}}
+    back = tomllib.loads(to_toml(raw))
+    assert back == raw
+
+
+def test_expression_derivatives_are_computed_on_the_host_and_mounted(tmp_path):
+    user = tmp_path / "petals.toml"
+    user.write_text("""name = "petals"
+dimension = 2
+duration = 20.0
+[[groups]]
+name = "r"
+count = 3
+orbit = { type = "polar", r = "0.3*(1 + 0.2*cos(3*s))" }
+w2_offset = "2*pi*i/3"
+[speeds]
+w2 = 0.5
+[interception]
+curve = { type = "line", direction = [1.0, 0.0] }
+[graph]
+type = "ring"
+""")
+    plan, path = generate(tmp_path / "run", str(user))
+    cached = list((path.parent / "cache" / "expressions").glob("*.json"))
+    assert len(cached) == 1 and json.loads(cached[0].read_text())["text"] == "0.3*(1 + 0.2*cos(3*s))"
+    assert "./cache:/var/cache/dgvf:ro" in compose.services(plan)["agent-0"]["volumes"]
+
+
+@pytest.mark.parametrize("entry, key, message", [
+    ('kind = "explode"\nat = 1.0', "faults.schedule[0].kind", "not a fault kind; expected one of: partition"),
+    ('kind = "kill"\nrobots = [1]', "faults.schedule[0].at", "missing"),
+    ('kind = "kill"\nat = -1.0\nrobots = [1]', "faults.schedule[0].at", "non-negative"),
+    ('kind = "kill"\nat = 1.0\nduration = 0.0\nrobots = [1]', "faults.schedule[0].duration", "positive"),
+    ('kind = "pause"\nat = 1.0\nrobots = [5]', "faults.schedule[0].robots", "no robot 5"),
+    ('kind = "isolate"\nat = 1.0', "faults.schedule[0].robots", "needs the robots"),
+    ('kind = "partition"\nat = 1.0\ngroups = [[0, 1], [1, 2]]', "faults.schedule[0].groups", "more than one group"),
+    ('kind = "link"\nat = 1.0\nto = [1]\nloss = { percent = 120 }', "faults.schedule[0].loss", "0 <= P <= 100"),
+    ('kind = "router_restart"\nat = 1.0\nsite = 2', "faults.schedule[0].site", "site name"),
+])
+def test_schedule_errors_name_the_file_and_the_key(tmp_path, entry, key, message):
+    user = tmp_path / "bad.toml"
+    user.write_text(BUILTIN.read_text() + "\n[[faults.schedule]]\n" + entry + "\n")
+    with pytest.raises(ScenarioError) as e:
+        prepare(str(user))
+    assert e.value.source == str(user) and e.value.key == key and message in e.value.message
+
+
+def test_faults_containers_cannot_act_out_are_refused_before_anything_starts(tmp_path):
+    user = tmp_path / "p.toml"
+    user.write_text(BUILTIN.read_text() + SCHEDULE)
+    prepared = prepare(str(user))
+    one = plan_for(prepared, Options(scenario=str(user)), tmp_path)
+    with pytest.raises(ScenarioError, match="this run has one site"):
+        steps(prepared.schedule, Deployment("p", one), str(user))
+    two = plan_for(prepared, Options(scenario=str(user), sites=2), tmp_path)
+    timeline = steps(prepared.schedule, Deployment("p", two), str(user))
+    assert [(s.t, s.heal, s.fault.kind) for s in timeline] == [
+        (15.0, False, "kill"), (20.0, True, "kill"), (35.0, False, "partition"), (45.0, True, "partition")]
+    assert [s.name for s in cut_sites(prepared.schedule[1], two, "x")] == ["b"]
+    split = prepared.schedule[1].__class__(index=0, kind="partition", at=1.0, groups=((0, 1), (2, 3, 4)))
+    with pytest.raises(ScenarioError, match="splits a site"):
+        cut_sites(split, two, "x")
+    three = plan_for(prepared, Options(scenario=str(user), sites=3), tmp_path)
+    both = split.__class__(index=0, kind="partition", at=1.0, groups=((0, 1),))
+    with pytest.raises(ScenarioError, match="spans sites"):
+        cut_sites(both, three, "x")  # b and c together without a: their routers meet only at a's
+
+
+def test_container_requirements_pin_what_pyproject_pins():
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    pins = {re.split(r"[<>=!~ ]", d, maxsplit=1)[0]: d.replace(" ", "") for d in deps}
+    for name in ("requirements-robot.txt", "requirements-monitor.txt"):
+        for line in (ROOT / "deploy" / name).read_text().splitlines():
+            line = line.split("#")[0].strip()
+            if line and not line.startswith("-r"):
+                package = re.split(r"[<>=!~ ]", line, maxsplit=1)[0]
+                assert pins.get(package) == line, f"deploy/{name}: {line} against pyproject.toml {pins.get(package)}"
+
+
+# --- recovery --------------------------------------------------------------------------------
+
+def test_back_within_tolerance_is_the_first_complete_sample_after_the_heal_that_stays_within():
+    nan = math.nan
+    t = [float(k) for k in range(10)]
+    path = [[0.001, 0.001], [0.001, 0.001], [0.5, nan], [0.5, 0.3], [0.002, 0.001], [0.1, 0.001],
+            [0.001, nan], [0.001, 0.002], [nan, 0.001], [0.001, 0.001]]
+    coord = [[0.001]] * 10
+    s = recovery.Series(t, path, coord)
+    assert recovery.back_within(s, 3.0, 9.0, 5e-3, 1e-2) == 7.0  # 4 is within but 5 is not; 6 is incomplete
+    assert recovery.back_within(s, 3.0, 5.0, 5e-3, 1e-2) is None
+    assert recovery.back_within(s, 0.0, 1.0, 5e-3, 1e-2) == 0.0
+    s.coord[8] = [0.02]  # a reported coordination error out of tolerance resets it
+    assert recovery.back_within(s, 3.0, 9.0, 5e-3, 1e-2) == 9.0
+    assert s.peak(2.0, 3.0) == (0.5, 0.001)
+
+
+# --- with Docker -----------------------------------------------------------------------------
+
+@pytest.fixture(scope="session")
+def docker_ready():
+    problem = dk.problem()
+    if problem == "docker is not installed":
+        pytest.skip("docker is not installed: no container tests on this machine")
+    if problem:
+        pytest.fail(f"docker is here but not usable: {problem}")
+
+
+@pytest.fixture(scope="session")
+def images(docker_ready):
+    """Every image, built if missing (cold: base ~1.5 min, images ~2 min, zenohd ~6 min with cargo)."""
+    return im.ensure_images(lambda text: print(f"images: {text}", flush=True))
+
+
+def test_the_robot_image_is_lean_and_the_monitor_image_records(images):
+    sizes = {tag: dk.image_size(tag) / 1e6 for tag in (images.robot, images.monitor, images.router)}
+    print(f"image sizes (MB): {sizes}")
+    assert sizes[images.robot] < 500 and sizes[images.router] < 500
+    probe = ("import importlib.util as u, shutil\n"
+             "print(*[n for n in ('numpy', 'sympy', 'matplotlib', 'rich', 'rerun', 'pip', 'setuptools')"
+             " if u.find_spec(n)], *[c for c in ('gcc', 'cc', 'pip') if shutil.which(c)])\n")
+    found = dk.docker("run", "--rm", "--entrypoint", "python", images.robot, "-c", probe).split()
+    assert found == []  # a robot needs neither numpy, sympy, matplotlib, rich nor a compiler
+    found = dk.docker("run", "--rm", "--entrypoint", "python", images.monitor, "-c", probe).split()
+    assert sorted(found) == ["numpy", "rerun"]
+    assert "zenohd v1.10.2" in dk.docker("run", "--rm", images.router, "--version")
+
+
+@pytest.fixture
+def two_containers(images):
+    """A server (TCP and UDP echo on port 9000) and a client on a private network; removed after."""
+    label = f"dgvf.test={uuid.uuid4().hex[:8]}"
+    net = f"dgvf-test-{label.split('=')[1]}"
+    server = ("import socket, threading\n"
+              "t = socket.socket(); t.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)\n"
+              "t.bind(('', 9000)); t.listen()\n"
+              "threading.Thread(target=lambda: [t.accept()[0].close() for _ in iter(int, 1)], daemon=True).start()\n"
+              "u = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); u.bind(('', 9000))\n"
+              "while True:\n    data, peer = u.recvfrom(64); u.sendto(data, peer)\n")
+    dk.docker("network", "create", "--label", label, net)
+    made = []
+    try:
+        for name, code in (("server", server), ("client", "import time; time.sleep(600)")):
+            made.append(dk.docker("run", "-d", "--label", label, "--network", net, "--network-alias", name,
+                                  "--entrypoint", "python", images.robot, "-c", code).strip())
+        yield made[0], made[1], net
+    finally:
+        for cid in made:
+            dk.docker("rm", "-f", cid, check=False)
+        dk.docker("network", "rm", net, check=False)
+        assert dk.ids("ps", {"dgvf.test": label.split("=")[1]}) == []
+
+
+def _client(client: str, code: str) -> str:
+    return dk.docker("exec", client, "python", "-c", code, check=False).strip()
+
+
+TCP = ("import socket\ntry:\n    socket.create_connection(('server', 9000), timeout=1).close(); print('ok')\n"
+       "except OSError as e:\n    print('fail', e)\n")
+def _udp(client: str, n: int) -> int:
+    """Datagrams echoed of ``n`` sent, one at a time (50 ms for each reply)."""
+    code = ("import socket\ns = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.settimeout(0.05)\n"
+            f"got = 0\nfor k in range({n}):\n    s.sendto(b'x', ('server', 9000))\n"
+            "    try:\n        s.recv(64); got += 1\n    except OSError:\n        pass\nprint(got)\n")
+    return int(_client(client, code))
+
+
+def test_real_faults_on_real_containers(two_containers):
+    server, client, net = two_containers
+    assert wait_until(lambda: _client(client, TCP) == "ok", 20)
+    # partition: off the network, then back with the same alias
+    names = chaos.disconnect(server, net)
+    assert names == ["server"] and _client(client, TCP).startswith("fail")
+    chaos.connect(server, net, names)
+    assert _client(client, TCP) == "ok"
+    # loss: iptables' statistic match in the server's namespace, on what it receives
+    assert _udp(client, 100) >= 99
+    chaos.add_loss(server, 50.0, "in")
+    assert len(chaos.loss_rules(server)) == 1
+    got = _udp(client, 400)
+    assert 140 <= got <= 260, got  # 200 expected; 6 standard deviations either side
+    chaos.remove_loss(server, 50.0, "in")
+    assert chaos.loss_rules(server) == [] and _udp(client, 100) >= 99
+    # pause freezes the server: nothing is echoed; unpause thaws it
+    chaos.pause(server)
+    assert chaos.state(server) == "paused" and _udp(client, 20) == 0
+    chaos.unpause(server)
+    assert chaos.state(server) == "running" and _udp(client, 100) >= 99
+    # kill: SIGKILL, exit code 137; start: running again, reachable again
+    chaos.kill(server)
+    assert wait_until(lambda: chaos.state(server) == "exited", 10)
+    assert dk.docker("inspect", "--format", "{{.State.ExitCode}}", server).strip() == "137"
+    chaos.start(server)
+    assert chaos.state(server) == "running"
+    assert wait_until(lambda: _client(client, TCP) == "ok", 20)
+
+
+def _project(stderr: str) -> str:
+    m = re.search(r"project (dgvf-[0-9a-f]+)", stderr)
+    assert m, stderr[-2000:]
+    return m.group(1)
+
+
+def _left(project: str) -> list[str]:
+    """Containers and networks of a compose project that still exist."""
+    labels = {"com.docker.compose.project": project}
+    return dk.ids("ps", labels) + dk.ids("network", labels)
+
+
+@pytest.fixture(scope="module")
+def two_site_run(images, tmp_path_factory):
+    """paper-experiment-circle over two sites (robots 0-2 | 3-4), 60 s, with its schedule: robot 2's
+    container killed at 15 s and started at 20 s; the inter-site link cut at 35 s and healed at 45 s."""
+    tmp = tmp_path_factory.mktemp("two-sites")
+    user = tmp / "circle.toml"
+    user.write_text(BUILTIN.read_text() + SCHEDULE)
+    out = tmp / "out"
+    env = run_env()
+    proc = subprocess.run([*DGVF, "up", str(user), "--sites", "2", "--out", str(out)], capture_output=True,
+                          text=True, env=env, timeout=600)
+    print(proc.stdout, proc.stderr[-4000:])
+    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
+    return proc, summary, out, _left(_project(proc.stderr)), processes_with(env)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(two_site_run):
+    proc, summary, out, left, procs = two_site_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert summary["robots"] == 5 and summary["containers"]["sites"] == {"a": [0, 1, 2], "b": [3, 4]}
+    assert summary["converged_at"] is not None, summary  # within tolerance at the end
+    applied = summary["containers"]["faults_applied"]
+    assert [(a["key"], a["heal"]) for a in applied] == [
+        ("faults.schedule[0]", False), ("faults.schedule[0]", True),
+        ("faults.schedule[1]", False), ("faults.schedule[1]", True)]
+    for a, t in zip(applied, (15.0, 20.0, 35.0, 45.0), strict=True):
+        assert t <= a["t"] < t + 1.0, applied
+    assert summary["containers"]["exited_early"] == []
+    assert summary["agents"]["restarts"] >= 1  # robot 2 came back
+    # the faults are in the data: robot 2 sent nothing while killed; site b reached no one while cut off
+    series = recovery.read(out / "recording.rrd")
+    assert recovery.back_within(series, 0.0, 15.0, 5e-3, 1e-2) is not None  # converged before the kill
+    killed = [series.path[k][2] for k, t in enumerate(series.t) if 17.0 <= t <= 19.5]
+    assert killed and all(math.isnan(v) for v in killed), killed
+    cut = [series.path[k][3:] for k, t in enumerate(series.t) if 37.0 <= t <= 44.5]
+    assert cut and all(math.isnan(v) for row in cut for v in row), cut
+    for r in summary["containers"]["recovery"]:
+        assert r["back_within_tolerance_at"] is not None, r
+        assert r["recovery_s"] < 12.0, r
+        assert f"{r['key']}: " in proc.stdout and "back within tolerance at t = " in proc.stdout
+    assert (out / "logs" / "agent-2.log").exists() and (out / "logs" / "router-b.log").exists()
+    assert list(out.parent.glob("out.partial-*")) == []
+
+
+def test_a_container_run_leaves_nothing_behind(two_site_run):
+    _, _, _, left, procs = two_site_run
+    assert left == [] and procs == []
+
+
+@pytest.mark.slow
+def test_ctrl_c_removes_everything_and_keeps_the_last_complete_results(images, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text('{"complete": true}\n')
+    env = run_env()
+    up = subprocess.Popen([*DGVF, "up", "paper-experiment-circle", "--out", str(out)], env=env,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err: list[str] = []
+    reader = threading.Thread(target=lambda: err.extend(up.stderr), daemon=True)
+    reader.start()
+    try:
+        assert wait_until(lambda: any("agents up" in line for line in err), 180), "".join(err)
+        up.send_signal(signal.SIGINT)
+        assert up.wait(120) == 130
+    finally:
+        if up.poll() is None:
+            up.kill()
+            up.wait()
+    reader.join(10)
+    text = "".join(err)
+    assert "interrupted (SIGINT)" in text
+    assert _left(_project(text)) == []
+    assert json.loads((out / "summary.json").read_text()) == {"complete": True}
+    partial = list(tmp_path.glob("out.partial-*"))
+    assert len(partial) == 1 and (partial[0] / "logs" / "monitor.log").exists()
+    assert wait_until(lambda: processes_with(env) == [], 10), processes_with(env)
+
+
+@pytest.mark.slow
+def test_a_failed_start_removes_everything_and_says_why(images, tmp_path):
+    env = run_env()
+    proc = subprocess.run([*DGVF, "up", "paper-experiment-circle", "--out", str(tmp_path / "out"),
+                           "--start-timeout", "0.5"], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 1
+    assert "the agents did not all come up within 0.5 s" in proc.stderr, proc.stderr
+    assert _left(_project(proc.stderr)) == []
+    assert not (tmp_path / "out").exists()
+    assert processes_with(env) == []
