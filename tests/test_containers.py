@@ -130,6 +130,14 @@ def test_bad_sites_exit_2_with_the_option_named():
     assert proc.returncode == 2 and "--site b=...: no robot 7" in proc.stderr
 
 
+def test_a_folder_that_is_not_a_run_is_never_replaced(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    proc = subprocess.run([*DGVF, "up", "paper-experiment-circle", "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "is not the results of a run" in proc.stderr
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
 # --- the scenario the containers read, and its schedule ---------------------------------------
 
 def test_the_schedule_is_parsed_and_the_containers_get_the_scenario_without_it(tmp_path):
@@ -348,6 +356,7 @@ def test_real_faults_on_real_containers(two_containers):
     chaos.start(server)
     assert chaos.state(server) == "running"
     assert wait_until(lambda: _client(client, TCP) == "ok", 20)
+    chaos.remove_loss(server, 50.0, "in")  # a new namespace, no rule: nothing to undo
 
 
 def _project(stderr: str) -> str:

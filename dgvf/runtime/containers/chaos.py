@@ -75,8 +75,8 @@ def _loss_rule(percent: float, direction: str) -> list[str]:
             f"{percent / 100:.6f}", "-m", "comment", "--comment", LOSS_COMMENT, "-j", "DROP"]
 
 
-def _iptables(container: str, *args: str) -> str:
-    return dk.command(["nsenter", "-t", str(_pid(container)), "-n", "iptables", "-w", *args]).stdout
+def _iptables(container: str, *args: str, check: bool = True):
+    return dk.command(["nsenter", "-t", str(_pid(container)), "-n", "iptables", "-w", *args], check=check)
 
 
 def add_loss(container: str, percent: float, direction: str = "in") -> None:
@@ -85,9 +85,13 @@ def add_loss(container: str, percent: float, direction: str = "in") -> None:
 
 
 def remove_loss(container: str, percent: float, direction: str = "in") -> None:
-    _iptables(container, "-D", *_loss_rule(percent, direction))
+    """Delete the rule of ``add_loss``; nothing to do if it is gone (a container started anew
+    has a new namespace)."""
+    rule = _loss_rule(percent, direction)
+    if _iptables(container, "-C", *rule, check=False).returncode == 0:
+        _iptables(container, "-D", *rule)
 
 
 def loss_rules(container: str) -> list[str]:
     """The loss rules in the container's namespace (iptables -S lines)."""
-    return [r for r in _iptables(container, "-S").splitlines() if LOSS_COMMENT in r]
+    return [r for r in _iptables(container, "-S").stdout.splitlines() if LOSS_COMMENT in r]

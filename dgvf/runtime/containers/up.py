@@ -108,6 +108,7 @@ class Follower:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        self.thread.join(5)  # it reads to the end of the pipe, then ends
         self.proc.stdout.close()
 
 
@@ -146,6 +147,11 @@ def teardown(project: str, file: Path, env: dict, logs: Path) -> list[str]:
     return left
 
 
+def _replaceable(out: Path) -> bool:
+    """A folder a complete run may replace: absent, empty, or an earlier run's results."""
+    return not out.exists() or (out.is_dir() and (not any(out.iterdir()) or (out / "summary.json").is_file()))
+
+
 def publish(work: Path, out: Path) -> None:
     """Make ``work`` the results at ``out``, replacing an older complete run only now."""
     old = None
@@ -174,7 +180,12 @@ def run(opts: Options) -> int:
             print(f"{tag}: {dk.image_size(tag) / 1e6:.0f} MB")
         return 0
     if opts.scenario is None:
-        raise SystemExit("error: dgvf up needs a SCENARIO (or --build-only)")
+        print("error: dgvf up needs a SCENARIO (or --build-only)", file=sys.stderr)
+        return 2
+    if opts.out and not _replaceable(Path(opts.out)):
+        print(f"error: --out {opts.out}: exists and is not the results of a run (no summary.json); "
+              "a complete run replaces its folder", file=sys.stderr)
+        return 2
     run_id = uuid.uuid4().hex[:8]
     origin = " ".join(["dgvf up", opts.scenario, *_flags(opts)])
     with tempfile.TemporaryDirectory(prefix="dgvf-up-") as tmp:
