@@ -12,21 +12,21 @@ import re
 import signal
 import subprocess
 import threading
-import time
 import tomllib
 import uuid
 from pathlib import Path
 
 import pytest
+from runtime_helpers import DGVF, processes_with, run_env, wait_until
 
 from dgvf.core.scenario.build import ScenarioError, load
 from dgvf.runtime.containers import chaos, compose, recovery
 from dgvf.runtime.containers import docker as dk
 from dgvf.runtime.containers import images as im
-from dgvf.runtime.containers.driver import Deployment, cut_sites, steps
+from dgvf.runtime.containers.driver import cut_sites, steps
+from dgvf.runtime.containers.project import Deployment
 from dgvf.runtime.containers.scenario import prepare, to_toml
 from dgvf.runtime.containers.up import Options, plan_for, write
-from runtime_helpers import DGVF, processes_with, run_env, wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILTIN = ROOT / "dgvf" / "core" / "scenarios" / "paper-experiment-circle.toml"
@@ -113,7 +113,8 @@ def test_two_sites_link_their_routers_and_each_robot_uses_its_own_sites_router(t
 def test_sites_split_in_near_equal_parts_or_by_explicit_lists():
     assert [s.robots for s in compose.split(5, 2)] == [(0, 1, 2), (3, 4)]
     assert [s.robots for s in compose.split(7, 3)] == [(0, 1, 2), (3, 4), (5, 6)]
-    assert [(s.name, s.robots) for s in compose.split(5, explicit={"b": [1, 4]})] == [("a", (0, 2, 3)), ("b", (1, 4))]
+    explicit = compose.split(5, explicit={"b": [1, 4]})
+    assert [(s.name, s.robots) for s in explicit] == [("a", (0, 2, 3)), ("b", (1, 4))]
     with pytest.raises(compose.SiteError, match="--sites 6: between 1 and 5"):
         compose.split(5, 6)
     with pytest.raises(compose.SiteError, match="no robot 9"):
@@ -125,8 +126,8 @@ def test_sites_split_in_near_equal_parts_or_by_explicit_lists():
 
 
 def test_bad_sites_exit_2_with_the_option_named():
-    proc = subprocess.run([*DGVF, "up", "paper-experiment-circle", "--site", "b=7", "--write-compose", "/dev/null"],
-                          capture_output=True, text=True)
+    proc = subprocess.run([*DGVF, "up", "paper-experiment-circle", "--site", "b=7",
+                           "--write-compose", "/dev/null"], capture_output=True, text=True)
     assert proc.returncode == 2 and "--site b=...: no robot 7" in proc.stderr
 
 
@@ -197,8 +198,9 @@ type = "ring"
     ('kind = "kill"\nat = 1.0\nduration = 0.0\nrobots = [1]', "faults.schedule[0].duration", "positive"),
     ('kind = "pause"\nat = 1.0\nrobots = [5]', "faults.schedule[0].robots", "no robot 5"),
     ('kind = "isolate"\nat = 1.0', "faults.schedule[0].robots", "needs the robots"),
-    ('kind = "partition"\nat = 1.0\ngroups = [[0, 1], [1, 2]]', "faults.schedule[0].groups", "more than one group"),
-    ('kind = "link"\nat = 1.0\nto = [1]\nloss = { percent = 120 }', "faults.schedule[0].loss", "0 <= P <= 100"),
+    ('kind = "partition"\nat = 1.0\ngroups = [[0, 1], [1, 2]]', "faults.schedule[0].groups",
+     "more than one group"),
+    ('kind = "link"\nat = 1.0\nto = [1]\nloss = { percent = 120 }', "faults.schedule[0].loss", "0 < P <= 100"),
     ('kind = "router_restart"\nat = 1.0\nsite = 2', "faults.schedule[0].site", "site name"),
 ])
 def test_schedule_errors_name_the_file_and_the_key(tmp_path, entry, key, message):
@@ -238,7 +240,7 @@ def test_container_requirements_pin_what_pyproject_pins():
             line = line.split("#")[0].strip()
             if line and not line.startswith("-r"):
                 package = re.split(r"[<>=!~ ]", line, maxsplit=1)[0]
-                assert pins.get(package) == line, f"deploy/{name}: {line} against pyproject.toml {pins.get(package)}"
+                assert pins.get(package) == line, f"deploy/{name}: {line}, pyproject.toml: {pins.get(package)}"
 
 
 # --- recovery --------------------------------------------------------------------------------
@@ -297,7 +299,8 @@ def two_containers(images):
     server = ("import socket, threading\n"
               "t = socket.socket(); t.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)\n"
               "t.bind(('', 9000)); t.listen()\n"
-              "threading.Thread(target=lambda: [t.accept()[0].close() for _ in iter(int, 1)], daemon=True).start()\n"
+              "def serve():\n    while True:\n        t.accept()[0].close()\n"
+              "threading.Thread(target=serve, daemon=True).start()\n"
               "u = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); u.bind(('', 9000))\n"
               "while True:\n    data, peer = u.recvfrom(64); u.sendto(data, peer)\n")
     dk.docker("network", "create", "--label", label, net)
@@ -390,7 +393,7 @@ def two_site_run(images, tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(two_site_run):
-    proc, summary, out, left, procs = two_site_run
+    proc, summary, out, _, _ = two_site_run
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert summary["robots"] == 5 and summary["containers"]["sites"] == {"a": [0, 1, 2], "b": [3, 4]}
     assert summary["converged_at"] is not None, summary  # within tolerance at the end

@@ -68,7 +68,8 @@ def run(swarm: str, agents: int, target: bool, connect: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m dgvf.runtime.containers.barrier", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m dgvf.runtime.containers.barrier",
+                                description=__doc__.split("\n")[0])
     p.add_argument("--swarm", required=True, help="the scenario's name (the key prefix)")
     p.add_argument("--agents", type=int, required=True, help="how many agents to wait for")
     p.add_argument("--target", action="store_true", help="wait for the target too")

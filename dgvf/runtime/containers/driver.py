@@ -19,26 +19,9 @@ from dataclasses import dataclass
 
 from dgvf.core.scenario.build import ScenarioError
 from dgvf.runtime.containers import chaos
-from dgvf.runtime.containers import docker as dk
 from dgvf.runtime.containers.compose import WAN, Plan, Site
+from dgvf.runtime.containers.project import Deployment
 from dgvf.runtime.containers.scenario import Fault
-
-
-@dataclass
-class Deployment:
-    """A compose project that is up: finds its containers and networks by compose's labels."""
-
-    project: str
-    plan: Plan
-
-    def container(self, service: str) -> str:
-        found = dk.ids("ps", {"com.docker.compose.project": self.project, "com.docker.compose.service": service})
-        if len(found) != 1:
-            raise dk.DockerError(f"{len(found)} containers for service {service} of project {self.project}")
-        return found[0]
-
-    def network(self, name: str) -> str:
-        return f"{self.project}_{name}"  # docker-compose 1.29's naming
 
 
 @dataclass(frozen=True)
@@ -66,8 +49,9 @@ def cut_sites(fault: Fault, plan: Plan, source: str) -> list[Site]:
     for g in groups:
         sites = [s for s in plan.sites if set(s.robots) & g]
         if any(not set(s.robots) <= g for s in sites):
-            raise ScenarioError(source, key, f"group {sorted(g)} splits a site; in containers each group is "
-                                "whole sites (" + "; ".join(f"{s.name}: {list(s.robots)}" for s in plan.sites) + ")")
+            layout = "; ".join(f"{s.name}: {list(s.robots)}" for s in plan.sites)
+            raise ScenarioError(source, key, f"group {sorted(g)} splits a site; in containers each group "
+                                f"is whole sites ({layout})")
         if plan.home not in sites:
             if len(sites) > 1:
                 raise ScenarioError(source, key, f"group {sorted(g)} spans sites {[s.name for s in sites]} "
@@ -86,7 +70,8 @@ def steps(schedule: list[Fault], dep: Deployment, source: str) -> list[Step]:
         if f.heals_at is not None:
             out.append(Step(f.heals_at, f, True, heal))
         if f.at > plan.duration:
-            raise ScenarioError(source, f"{f.key}.at", f"{f.at:g} s is after the end of the run ({plan.duration:g} s)")
+            raise ScenarioError(source, f"{f.key}.at",
+                                f"{f.at:g} s is after the end of the run ({plan.duration:g} s)")
     return sorted(out, key=lambda s: (s.t, s.heal))
 
 
@@ -111,7 +96,8 @@ def _actions(f: Fault, dep: Deployment, source: str):
         names = [s.name for s in plan.sites]
         site = f.site or plan.home.name
         if site not in names:
-            raise ScenarioError(source, f"{f.key}.site", f"no site {site!r} in this run (sites {', '.join(names)})")
+            raise ScenarioError(source, f"{f.key}.site",
+                                f"no site {site!r} in this run (sites {', '.join(names)})")
         router = f"router-{site}"
         return (lambda: chaos.kill(dep.container(router)), lambda: chaos.start(dep.container(router)))
     if f.kind == "link":

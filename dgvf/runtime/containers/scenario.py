@@ -137,77 +137,83 @@ def parse_schedule(entries, source: str, robots: int) -> list[Fault]:
     """The ``[[faults.schedule]]`` entries, checked; errors name ``source`` and the key."""
     if not isinstance(entries, list):
         raise ScenarioError(source, "faults.schedule", "expected a list of tables ([[faults.schedule]])")
-    out = []
-    for j, e in enumerate(entries):
-        key = f"faults.schedule[{j}]"
+    return [_Entry(e, j, source, robots).fault() for j, e in enumerate(entries)]
 
-        def fail(sub: str, msg: str, key=key):
-            raise ScenarioError(source, f"{key}.{sub}" if sub else key, msg)
 
+@dataclass
+class _Entry:
+    raw: object
+    index: int
+    source: str
+    robots: int
+
+    def fail(self, sub: str, msg: str):
+        key = f"faults.schedule[{self.index}]"
+        raise ScenarioError(self.source, f"{key}.{sub}" if sub else key, msg)
+
+    def number(self, sub: str, required: bool, positive: bool = False) -> float | None:
+        v = self.raw.get(sub)
+        if v is None:
+            if required:
+                self.fail(sub, "missing (seconds of simulated time)")
+            return None
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0 \
+                or (positive and v == 0):
+            self.fail(sub, f"expected a {'positive' if positive else 'non-negative'} number of seconds, "
+                           f"got {v!r}")
+        return float(v)
+
+    def ids(self, sub: str, value=None) -> tuple[int, ...]:
+        v = self.raw.get(sub) if value is None else value
+        if v is None:
+            return ()
+        v = [v] if isinstance(v, int) and not isinstance(v, bool) else v
+        if not isinstance(v, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
+            self.fail(sub, f"expected a robot id or a list of robot ids, got {v!r}")
+        bad = [i for i in v if not 0 <= i < self.robots]
+        if bad:
+            self.fail(sub, f"no robot {bad[0]} in this scenario (robots 0..{self.robots - 1})")
+        return tuple(v)
+
+    def fault(self) -> Fault:
+        e = self.raw
         if not isinstance(e, dict):
-            fail("", "expected a table")
+            self.fail("", "expected a table")
         kind = e.get("kind")
         if kind not in KINDS:
-            fail("kind", f"{kind!r} is not a fault kind; expected one of: {', '.join(KINDS)}")
-
-        def number(sub: str, required: bool, positive: bool = False):
-            v = e.get(sub)
-            if v is None:
-                if required:
-                    fail(sub, "missing (seconds of simulated time)")
-                return None
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0 \
-                    or (positive and v == 0):
-                fail(sub, f"expected a {'positive' if positive else 'non-negative'} number of seconds, got {v!r}")
-            return float(v)
-
-        def ids(sub: str, value=None) -> tuple[int, ...]:
-            v = e.get(sub) if value is None else value
-            if v is None:
-                return ()
-            v = [v] if isinstance(v, int) and not isinstance(v, bool) else v
-            if not isinstance(v, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
-                fail(sub, f"expected a robot id or a list of robot ids, got {v!r}")
-            bad = [i for i in v if not 0 <= i < robots]
-            if bad:
-                fail(sub, f"no robot {bad[0]} in this scenario (robots 0..{robots - 1})")
-            return tuple(v)
-
-        at, duration = number("at", True), number("duration", False, positive=True)
-        fault = dict(index=j, kind=kind, at=at, duration=duration)
+            self.fail("kind", f"{kind!r} is not a fault kind; expected one of: {', '.join(KINDS)}")
+        fault = dict(index=self.index, kind=kind, at=self.number("at", True),
+                     duration=self.number("duration", False, positive=True))
         ignored = []
         if kind in ("isolate", "kill", "pause"):
-            fault["robots"] = ids("robots")
+            fault["robots"] = self.ids("robots")
             if not fault["robots"]:
-                fail("robots", f"a {kind} needs the robots it affects, e.g. robots = [2]")
+                self.fail("robots", f"a {kind} needs the robots it affects, e.g. robots = [2]")
         elif kind == "partition":
             groups = e.get("groups")
             if not isinstance(groups, list) or not groups:
-                fail("groups", "expected a list of robot lists, e.g. groups = [[0, 1, 2], [3, 4]]")
-            fault["groups"] = tuple(ids(f"groups[{g}]", v) for g, v in enumerate(groups))
+                self.fail("groups", "expected a list of robot lists, e.g. groups = [[0, 1, 2], [3, 4]]")
+            fault["groups"] = tuple(self.ids(f"groups[{g}]", v) for g, v in enumerate(groups))
             seen = [i for g in fault["groups"] for i in g]
             if len(seen) != len(set(seen)):
-                fail("groups", "a robot is in more than one group")
+                self.fail("groups", "a robot is in more than one group")
         elif kind == "router_restart":
             site = e.get("site")
             if site is not None and not isinstance(site, str):
-                fail("site", f"expected a site name such as \"b\", got {site!r}")
+                self.fail("site", f"expected a site name such as \"b\", got {site!r}")
             fault["site"] = site
         elif kind == "link":
-            fault["to"], fault["from_"] = ids("to"), ids("from")
+            fault["to"], fault["from_"] = self.ids("to"), self.ids("from")
             loss = e.get("loss")
-            if loss is not None:
-                pct = loss.get("percent") if isinstance(loss, dict) else None
-                if isinstance(pct, bool) or not isinstance(pct, int | float) or not 0 <= pct <= 100:
-                    fail("loss", f"expected loss = {{ percent = P }} with 0 <= P <= 100, got {loss!r}")
-                fault["loss_percent"] = float(pct)
+            pct = loss.get("percent") if isinstance(loss, dict) else None
+            if isinstance(pct, bool) or not isinstance(pct, int | float) or not 0 < pct <= 100:
+                self.fail("loss", f"a link fault in containers needs loss = {{ percent = P }} with "
+                                  f"0 < P <= 100, got {loss!r}")
+            fault["loss_percent"] = float(pct)
             if e.get("delay") is not None:
                 ignored.append("delay (no netem in this kernel: use the application's [faults] delay)")
-            if fault.get("loss_percent") is None:
-                fail("loss", "a link fault in containers needs loss = { percent = P }")
         fault["ignored"] = tuple(ignored)
-        out.append(Fault(**fault))
-    return out
+        return Fault(**fault)
 
 
 # --- a TOML writer for the scenario copy: everything as key = value, tables inline ------------

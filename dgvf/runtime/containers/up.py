@@ -15,10 +15,8 @@ import os
 import queue
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -28,7 +26,8 @@ from dgvf.runtime.containers import compose as cp
 from dgvf.runtime.containers import docker as dk
 from dgvf.runtime.containers import images as im
 from dgvf.runtime.containers import recovery
-from dgvf.runtime.containers.driver import Deployment, Step, steps
+from dgvf.runtime.containers.driver import Step, steps
+from dgvf.runtime.containers.project import Deployment, Follower, states, teardown
 from dgvf.runtime.containers.scenario import Prepared, prepare
 
 ROLES_LOGGED = ("barrier", "monitor")
@@ -86,67 +85,6 @@ def write(plan: cp.Plan, prepared: Prepared, cache: Path, folder: Path, file_nam
     return path
 
 
-class Follower:
-    """`docker logs -f` of one container, its lines into a queue as (service, line)."""
-
-    def __init__(self, service: str, container: str, lines: queue.Queue):
-        self.proc = subprocess.Popen(["docker", "logs", "-f", container], stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-                                     start_new_session=True)
-        self.thread = threading.Thread(target=self._read, args=(service, lines), daemon=True)
-        self.thread.start()
-
-    def _read(self, service: str, lines: queue.Queue) -> None:
-        for line in self.proc.stdout:
-            lines.put((service, line.rstrip("\n")))
-
-    def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        self.thread.join(5)  # it reads to the end of the pipe, then ends
-        self.proc.stdout.close()
-
-
-def states(project: str) -> dict[str, tuple[str, int]]:
-    """Service -> (state, exit code) of every container of the project."""
-    ids = dk.ids("ps", {"com.docker.compose.project": project})
-    if not ids:
-        return {}
-    out = dk.docker("inspect", "--format",
-                    '{{index .Config.Labels "com.docker.compose.service"}} {{.State.Status}} {{.State.ExitCode}}', *ids)
-    result = {}
-    for line in out.splitlines():
-        service, state, code = line.split()
-        result[service] = (state, int(code))
-    return result
-
-
-def teardown(project: str, file: Path, env: dict, logs: Path) -> list[str]:
-    """Save every container's log, then remove the project's containers and networks.
-    Returns what could not be removed (empty when all is gone)."""
-    logs.mkdir(parents=True, exist_ok=True)
-    for cid in dk.ids("ps", {"com.docker.compose.project": project}):
-        service = dk.docker("inspect", "--format", '{{index .Config.Labels "com.docker.compose.service"}}',
-                            cid, check=False).strip() or cid[:12]
-        with open(logs / f"{service}.log", "w") as fh:
-            subprocess.run(["docker", "logs", cid], stdout=fh, stderr=subprocess.STDOUT,
-                           stdin=subprocess.DEVNULL, timeout=60, check=False)
-    dk.compose(project, file, "down", "--remove-orphans", "--timeout", "10", env=env, check=False, timeout=180)
-    left = []
-    for cid in dk.ids("ps", {"com.docker.compose.project": project}):  # what `down` could not remove
-        if dk.command(["docker", "rm", "-f", cid], check=False).returncode != 0:
-            left.append(f"container {cid[:12]}")
-    for nid in dk.ids("network", {"com.docker.compose.project": project}):
-        if dk.command(["docker", "network", "rm", nid], check=False).returncode != 0:
-            left.append(f"network {nid[:12]}")
-    return left
-
-
 def _replaceable(out: Path) -> bool:
     """A folder a complete run may replace: absent, empty, or an earlier run's results."""
     return not out.exists() or (out.is_dir() and (not any(out.iterdir()) or (out / "summary.json").is_file()))
@@ -172,7 +110,6 @@ def _raise_interrupt(signum, frame):
 
 
 def run(opts: Options) -> int:
-    from dgvf.core.scenario.build import ScenarioError
 
     if opts.build_only:
         images = im.ensure_images(say, opts.base_image)
@@ -239,7 +176,8 @@ def run(opts: Options) -> int:
                 f.stop()
             left = teardown(project, file, env, work / "logs")
             if left:
-                say(f"could not remove: {', '.join(left)}")
+                result.error = f"could not remove: {', '.join(left)}"
+                say(result.error)
         finally:
             signal.signal(signal.SIGINT, old_int)
             signal.signal(signal.SIGTERM, old_term)
@@ -296,7 +234,8 @@ def _drive(opts: Options, plan: cp.Plan, file: Path, project: str, env: dict, de
         if line is not None:
             if service == "barrier" and line.startswith("barrier: epoch "):
                 result.epoch = float(line.split()[-1])
-                say(f"all {plan.robots} agents up; t = 0 at {time.strftime('%H:%M:%S', time.localtime(result.epoch))} "
+                start = time.strftime("%H:%M:%S", time.localtime(result.epoch))
+                say(f"all {plan.robots} agents up; t = 0 at {start} "
                     f"(sim time runs {scale:g}x wall time for {plan.duration:g} s)")
             elif line.strip():
                 print(line, file=sys.stderr, flush=True)
@@ -350,7 +289,8 @@ def _finish(prepared: Prepared, plan: cp.Plan, project: str, work: Path, out: Pa
     report = []
     if prepared.schedule:
         series = recovery.read(work / "recording.rrd")
-        report = recovery.report(series, prepared.schedule, tol.path, tol.coord, data.get("sim_time", plan.duration))
+        end = data.get("sim_time", plan.duration)
+        report = recovery.report(series, prepared.schedule, tol.path, tol.coord, end)
     data["containers"] = {
         "project": project,
         "sites": {x.name: list(x.robots) for x in plan.sites},
@@ -370,7 +310,8 @@ def _finish(prepared: Prepared, plan: cp.Plan, project: str, work: Path, out: Pa
           f"latency p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms")
     for r in report:
         back = ("not back within tolerance" if r["back_within_tolerance_at"] is None else
-                f"back within tolerance at t = {r['back_within_tolerance_at']:.1f} s ({r['recovery_s']:.1f} s after the heal)")
+                f"back within tolerance at t = {r['back_within_tolerance_at']:.1f} s "
+                f"({r['recovery_s']:.1f} s after the heal)")
         if r["heals_at"] is None:
             back = "never healed"
         print(f"{r['key']}: {r['fault']}: peak path error {r['peak_path_error']:.3g} m, "
