@@ -7,6 +7,7 @@
     barrier.py   the start barrier (the shared epoch), a service of its own
     chaos.py     real faults on containers: kill, pause, disconnect, packet loss
     driver.py    the fault schedule acted out on a running deployment
+    project.py   a compose project that is up: its containers, states, logs, removal
     recovery.py  when the fleet was back within tolerance, from the monitor's recording
     up.py        `dgvf up`: build, generate, start, follow, fault, summarise, tear down
     cli.py       the `dgvf up` subcommand
