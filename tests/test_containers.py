@@ -271,12 +271,17 @@ def docker_ready():
         pytest.fail(f"docker is here but not usable: {problem}")
 
 
+# The first test that needs the images pays for building them: minutes on a fresh machine.
+COLD = pytest.mark.timeout(2400)
+
+
 @pytest.fixture(scope="session")
 def images(docker_ready):
     """Every image, built if missing (cold: base ~1.5 min, images ~2 min, zenohd ~6 min with cargo)."""
     return im.ensure_images(lambda text: print(f"images: {text}", flush=True))
 
 
+@COLD
 def test_the_robot_image_is_lean_and_the_monitor_image_records(images):
     sizes = {tag: dk.image_size(tag) / 1e6 for tag in (images.robot, images.monitor, images.router)}
     print(f"image sizes (MB): {sizes}")
@@ -331,6 +336,7 @@ def _udp(client: str, n: int) -> int:
     return int(_client(client, code))
 
 
+@COLD
 def test_real_faults_on_real_containers(two_containers):
     server, client, net = two_containers
     assert wait_until(lambda: _client(client, TCP) == "ok", 20)
@@ -391,7 +397,7 @@ def two_site_run(images, tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(1800)
+@COLD
 def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(two_site_run):
     proc, summary, out, _, _ = two_site_run
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -420,12 +426,14 @@ def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(two_si
     assert list(out.parent.glob("out.partial-*")) == []
 
 
+@COLD
 def test_a_container_run_leaves_nothing_behind(two_site_run):
     _, _, _, left, procs = two_site_run
     assert left == [] and procs == []
 
 
 @pytest.mark.slow
+@COLD
 def test_ctrl_c_removes_everything_and_keeps_the_last_complete_results(images, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -455,6 +463,7 @@ def test_ctrl_c_removes_everything_and_keeps_the_last_complete_results(images, t
 
 
 @pytest.mark.slow
+@COLD
 def test_a_failed_start_removes_everything_and_says_why(images, tmp_path):
     env = run_env()
     proc = subprocess.run([*DGVF, "up", "paper-experiment-circle", "--out", str(tmp_path / "out"),
