@@ -28,6 +28,7 @@ services:
     networks: ["site-a"]
     depends_on: ["router-a"]
     volumes: ["${DGVF_OUT:-./out}:/out"]
+    user: "${DGVF_USER:-0:0}"
   agent-0:
     image: "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"
     command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "0"]

@@ -74,6 +74,7 @@ def test_one_site_has_a_router_barrier_target_monitor_and_an_agent_per_robot(tmp
     assert services["router-a"]["image"].endswith("dgvf-zenohd:latest}")
     assert "--connect" not in services["router-a"]["command"]
     assert services["monitor"]["volumes"] == ["${DGVF_OUT:-./out}:/out"]
+    assert services["monitor"]["user"] == "${DGVF_USER:-0:0}"
     assert services["monitor"]["command"][-6:] == ["--until", "60", "--record", "/out/recording.rrd",
                                                    "--summary", "/out/summary.json"]
     for i in range(5):

@@ -138,6 +138,7 @@ def services(plan: Plan) -> dict:
                    ["monitor", *common, "--connect", home.endpoint, "--until", f"{plan.duration:g}",
                     "--record", "/out/recording.rrd", "--summary", "/out/summary.json"])
     monitor["volumes"] = [*monitor.get("volumes", []), "${DGVF_OUT:-./out}:/out"]
+    monitor["user"] = "${DGVF_USER:-0:0}"  # its files in $DGVF_OUT belong to who runs dgvf up
     out["monitor"] = monitor
     for i in range(plan.robots):
         site = plan.site_of(i)

@@ -151,7 +151,8 @@ def run(opts: Options) -> int:
         for what in f.ignored:
             say(f"{f.key}: ignored in containers: {what}")
 
-    env = {**os.environ, **images.env(), "DGVF_OUT": str(work.resolve())}
+    env = {**os.environ, **images.env(), "DGVF_OUT": str(work.resolve()),
+           "DGVF_USER": f"{os.getuid()}:{os.getgid()}"}
     say(f"{s.count} robots in {len(plan.sites)} site(s) "
         f"({'; '.join(f'{x.name}: ' + ','.join(map(str, x.robots)) for x in plan.sites)}), project {project}, "
         f"results in {out}")
@@ -244,28 +245,12 @@ def _drive(opts: Options, plan: cp.Plan, file: Path, project: str, env: dict, de
             raise dk.DockerError(f"the agents did not all come up within {limit:g} s (see the barrier's "
                                  "and the agents' logs)")
         if result.epoch is not None:
-            while pending and now >= result.epoch + pending[0].t / scale:
-                step = pending.pop(0)
-                t = (time.time() - result.epoch) * scale
-                say(f"t = {t:.1f} s: {step.describe()}")
-                step.act()
-                for i in step.fault.robots if step.fault.kind == "kill" else ():
-                    (down.discard if step.heal else down.add)(f"agent-{i}")
-                if step.fault.kind == "router_restart":
-                    router = f"router-{step.fault.site or plan.home.name}"
-                    (down.discard if step.heal else down.add)(router)
-                result.applied.append({"key": step.fault.key, "heal": step.heal, "t": round(t, 3),
-                                       "what": step.describe()})
+            _apply_due(pending, result, plan, down)
         if time.monotonic() - last_check < 1.0:
             continue
         last_check = time.monotonic()
         st = states(project)
-        for service, (state, code) in sorted(st.items()):
-            if state == "exited" and service not in down and service not in reported and service != "monitor":
-                reported.add(service)
-                t = "" if result.epoch is None else f" at sim time {(time.time() - result.epoch) * scale:.1f} s"
-                result.exited_early.append(f"{service} exited with code {code}{t}")
-                say(f"{result.exited_early[-1]} (its log will be in logs/{service}.log)")
+        _report_exits(st, down, reported, result, scale)
         if st.get("monitor", ("", 0))[0] == "exited":
             code = st["monitor"][1]
             if code != 0:
@@ -275,6 +260,32 @@ def _drive(opts: Options, plan: cp.Plan, file: Path, project: str, env: dict, de
             say("the monitor did not finish within 30 s of the end; stopping it")
             dk.docker("stop", "--time", "15", dep.container("monitor"))
             return
+
+
+def _apply_due(pending: list[Step], result: Result, plan: cp.Plan, down: set[str]) -> None:
+    """Act out the steps whose time has come; keep ``down`` = the services stopped on purpose."""
+    scale = plan.time_scale
+    while pending and time.time() >= result.epoch + pending[0].t / scale:
+        step = pending.pop(0)
+        t = (time.time() - result.epoch) * scale
+        say(f"t = {t:.1f} s: {step.describe()}")
+        step.act()
+        stopped = [f"agent-{i}" for i in step.fault.robots] if step.fault.kind == "kill" else \
+            [f"router-{step.fault.site or plan.home.name}"] if step.fault.kind == "router_restart" else []
+        for service in stopped:
+            (down.discard if step.heal else down.add)(service)
+        result.applied.append({"key": step.fault.key, "heal": step.heal, "t": round(t, 3),
+                               "what": step.describe()})
+
+
+def _report_exits(st: dict, down: set[str], reported: set[str], result: Result, scale: float) -> None:
+    """Say once about each container that exited on its own (the monitor's exit ends the run)."""
+    for service, (state, code) in sorted(st.items()):
+        if state == "exited" and service not in down | reported | {"monitor"}:
+            reported.add(service)
+            t = "" if result.epoch is None else f" at sim time {(time.time() - result.epoch) * scale:.1f} s"
+            result.exited_early.append(f"{service} exited with code {code}{t}")
+            say(f"{result.exited_early[-1]} (its log will be in logs/{service}.log)")
 
 
 def _finish(prepared: Prepared, plan: cp.Plan, project: str, work: Path, out: Path, result: Result) -> int:
