@@ -11,7 +11,7 @@ unchanged tree reuses the image in the daemon. The cache outside the checkout
 (``$XDG_CACHE_HOME/dgvf/containers``, default ``~/.cache/dgvf/containers``) keeps the base
 tarball, the zenohd binary and the build logs. zenohd comes from that cache, from PATH or
 ~/.cargo/bin (version checked), or is built once with ``cargo install`` (about 6 minutes on 2
-cores). Each image is also tagged ``:latest``, which deploy/docker-compose.yml uses by default.
+cores, more under load). Each image is also tagged ``:latest``, which deploy/docker-compose.yml uses by default.
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ def ensure_zenohd(say: Callable[[str], None]) -> Path:
                               f"(install Rust with rustup, or put zenohd {ZENOHD_VERSION} on PATH)")
         build = cache / "zenohd-build"
         log = cache / "zenohd-build.log"
-        say(f"building zenohd {ZENOHD_VERSION} with cargo, once (about 6 min on 2 cores; log {log})")
+        say(f"building zenohd {ZENOHD_VERSION} with cargo, once (6 to 17 min on 2 cores; log {log})")
         _logged([cargo, "install", "zenohd", "--version", ZENOHD_VERSION, "--locked", "--root", str(build)],
                 log, f"building zenohd {ZENOHD_VERSION}")
         found = build / "bin" / "zenohd"
