@@ -26,6 +26,7 @@ import os
 import sys
 import time
 from collections import Counter
+from typing import NamedTuple
 
 from dgvf.core.estimation import TargetEstimator
 from dgvf.core.limits import derive
@@ -44,6 +45,15 @@ from .robot import Robot
 # Ring sizes: a neighbour sends one message per tick, the target rate / tick rate per tick.
 COORD_RING = 8
 GUARD_LOG_EVERY = 5.0  # s of wall time between repeated guard reports
+
+
+class Outbox(NamedTuple):
+    """What one tick publishes (None: nothing on that key this tick)."""
+
+    coord: bytes | None        # agent/<i>/coord: w
+    state: bytes | None        # agent/<i>/state: telemetry
+    stats: bytes | None        # agent/<i>/stats: counters
+    command: bytes | None      # the robot's command (external plant)
 
 
 def log(i: int, text: str) -> None:
@@ -249,8 +259,8 @@ class Agent:
                     log(self.i, f"resumed at x = ({', '.join(f'{c:.3f}' for c in y[:n])}) from {self.state_file.path} "
                                 f"(written at t = {t_rec:.2f} s)")
 
-    def tick(self, k: int, t: float, now: float) -> tuple[bytes | None, bytes | None, bytes | None]:
-        """One tick after receiving: (coordination, telemetry, statistics) payloads to publish."""
+    def tick(self, k: int, t: float, now: float) -> Outbox:
+        """One tick after receiving: what to publish."""
         self.ticks += 1
         self.table.release(now, t)
         if not self.joined:
@@ -270,8 +280,10 @@ class Agent:
             self.sent += 1
             if k % self.telemetry_every == 0:
                 state = self.state_payload(k, t)
+        command = None
         if robot is not None:  # a command every tick: the field's, or a stop
-            robot.publish(t, robot.command(self.loop, t) if ready else (0.0,) * robot.io.command_size)
+            u = robot.command(self.loop, t) if ready else (0.0,) * robot.io.command_size
+            command = robot.io.encode_command(t, u)
         if k % self.stats_every == 0:
             stats = self.stats_payload(t)
         if ready and not (robot is not None and robot.stopped):
@@ -283,7 +295,7 @@ class Agent:
         self.t_state = t + self.period        # a robot waiting to start stays where it is
         if self.state_file is not None:
             self.state_file.write(self.epoch, self.t_state, self.loop.y)
-        return coord, state, stats
+        return Outbox(coord, state, stats, command)
 
     def run(self, epoch: float, stop: Stop) -> None:
         period_wall, net = self.period_wall, self.s.spec.network
@@ -304,13 +316,15 @@ class Agent:
                 self.late += 1
             t = k * self.period
             self.receive(now, t)
-            coord, state, stats = self.tick(k, t, now)
-            if coord is not None:
-                self.pub.put(coord)
-            if state is not None:
-                self.pub_state.put(state)
-            if stats is not None:
-                self.pub_stats.put(stats)
+            out = self.tick(k, t, now)
+            if out.coord is not None:
+                self.pub.put(out.coord)
+            if out.state is not None:
+                self.pub_state.put(out.state)
+            if out.stats is not None:
+                self.pub_stats.put(out.stats)
+            if out.command is not None:
+                self.robot.cmd_pub.put(out.command, attachment=self.robot.io.attachment)
             k += 1
         log(self.i, f"stopping ({stop.reason}) after {self.ticks} ticks, {self.late} late, "
                     f"{self.skipped} skipped; {self.loop.guard_events} refused steps; "

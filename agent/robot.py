@@ -126,5 +126,3 @@ class Robot:
         v, w = point_to_unicycle(out.u[0], out.u[1], y[n], la)
         return (v, w) if n == 2 else (v, w, out.u[2])
 
-    def publish(self, t: float, u: tuple[float, ...]) -> None:
-        self.cmd_pub.put(self.io.encode_command(t, u), attachment=self.io.attachment)

@@ -21,6 +21,7 @@ COPY dgvf /src/dgvf
 COPY agent /src/agent
 COPY target /src/target
 COPY monitor /src/monitor
+COPY plant /src/plant
 # setuptools (the build backend) comes as a wheel into pip's isolated build environment
 RUN PIP_ONLY_BINARY= /opt/tools/bin/pip install --no-deps --target /opt/app /src
 

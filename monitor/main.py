@@ -171,7 +171,7 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
                 print(f"monitor: no telemetry for t = {until:g} s by its time; finishing", file=sys.stderr, flush=True)
                 break
             if summary and time.monotonic() - last_summary > 1.0:
-                write_summary(obs.summary("running", until), summary)
+                write_summary(obs.summary("running"), summary)
                 last_summary = time.monotonic()
         if finished:  # the end was reached; by the whole fleet?
             state = "completed" if obs.last is not None and obs.last.complete else "failed"
@@ -185,7 +185,7 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
             if recording:
                 recording.sample(smp)
         if summary:
-            write_summary(obs.summary(state, until), summary)
+            write_summary(obs.summary(state), summary)
         return 0 if state == "completed" else 1
     finally:
         display.close()

@@ -333,19 +333,20 @@ class Observer:
         period_ms = 1000.0 / self.s.spec.network.rate_hz
         return _quantiles(hist, lambda h, q: protocol.age_quantile(h, q, period_ms))
 
-    def fault_report(self, end: float) -> list[dict]:
+    def fault_report(self) -> list[dict]:
         """Each scheduled fault: when it started and healed, and when the fleet was back within
         tolerance (checked up to the next fault's start, or the end)."""
         tol = self.s.spec.tolerances
-        ok = metrics.within(self.path_max, self.coord_max, tol.path, tol.coord, self.complete)
+        exceeds = [p > tol.path or c > tol.coord for p, c in zip(self.path_max, self.coord_max, strict=True)]
         faults = sorted(self.faults.values(), key=lambda f: f.planned[0])
         out = []
         for j, f in enumerate(faults):
             started = f.started_at if f.started_at is not None else f.planned[0]
             healed = f.healed_at if f.healed_at is not None else f.planned[1]
             nxt = min((g.started_at if g.started_at is not None else g.planned[0] for g in faults[j + 1:]
-                       if (g.started_at if g.started_at is not None else g.planned[0]) > started), default=end)
-            back = metrics.back_within(self.times, ok, healed, nxt) if math.isfinite(healed) else None
+                       if (g.started_at if g.started_at is not None else g.planned[0]) > started), default=math.inf)
+            back = (metrics.back_within(self.times, exceeds, self.complete, healed, nxt)
+                    if math.isfinite(healed) else None)
             out.append({"index": f.index, "kind": f.kind, "robots": f.robots, "what": f.text,
                         "started_at": round(started, 3),
                         "healed_at": round(healed, 3) if math.isfinite(healed) else None,
@@ -354,7 +355,7 @@ class Observer:
                         "times_from_launcher": bool(f.seen)})
         return out
 
-    def summary(self, status: str = "completed", until: float | None = None) -> dict:
+    def summary(self, status: str = "completed") -> dict:
         s = self.s
         tol = s.spec.tolerances
         last = self.last
@@ -376,7 +377,6 @@ class Observer:
                            "samples_with_violations": self.violating_samples,
                            "stopped_at_the_end": sorted(i for i, st in (last.states.items() if last else ())
                                                         if st.stopped)}
-        end = until if until is not None else sim_time
         return metrics.summary(
             scenario=s.name, mode="distributed", robots=s.count, sim_time=sim_time,
             path_error_max=final_path, coord_error_max=final_coord, speed_error_max=final_speed,
@@ -390,7 +390,7 @@ class Observer:
                     "reporting": len(last.states) if last else 0,
                     "holding": sorted(i for i, st in (last.states.items() if last else ()) if st.holding)},
             samples={"total": len(self.times), "complete": sum(self.complete)},
-            faults=self.fault_report(end),
+            faults=self.fault_report(),
             events=[{"t": round(t, 3), "level": lv, "text": tx} for t, lv, tx in self.events[-200:]],
             **extra)
 

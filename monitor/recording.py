@@ -105,7 +105,7 @@ class Recording:
         self.rec.log("log", self.rr.TextLog(text, level=level))
 
     def sample(self, sample) -> None:
-        rr, s, rec, n = self.rr, self.s, self.rec, self.n
+        rr, rec = self.rr, self.rec
         rec.set_time("sim_time", duration=sample.t)
         rec.log("errors/path", rr.Scalars(sample.path))
         for k, (coord, speed) in enumerate(zip(sample.coord, sample.speed, strict=True)):

@@ -41,30 +41,73 @@ def pose(draw, t: float, n: int):
                            draw(st.one_of(st.just(WALL0 + t), number)), [draw(number) for _ in range(n)]))
 
 
-def drive(agent: Agent, draw, ticks: int) -> None:
-    agent.start(WALL0, 0)
+@st.composite
+def arrivals(draw, agent: Agent, ticks: int):
+    """What arrives before each tick. One composite draw for the whole run: hypothesis keeps a
+    timing entry per interactive draw, and reports over thousands of them take minutes."""
     n = agent.n
+    out = []
     for k in range(ticks):
         t = k * agent.period
-        now = WALL0 + t / 1.0
+        msgs = []
         for _ in range(draw(st.integers(min_value=0, max_value=4))):
             kind = draw(st.sampled_from(["coord", "coord", "pose", "bytes"]))
             if kind == "bytes":
-                agent.accept(agent.links[0], draw(st.binary(max_size=80)), now, t)
+                msgs.append(("coord", 0, draw(st.binary(max_size=80))))
             elif kind == "coord":
-                link = agent.links[draw(st.integers(min_value=0, max_value=len(agent.links) - 1))]
-                agent.accept(link, draw(coord(link.sender, t)), now, t)
+                j = draw(st.integers(min_value=0, max_value=len(agent.links) - 1))
+                msgs.append(("coord", j, draw(coord(agent.links[j].sender, t))))
             elif agent.target_admission is not None:
-                agent.accept_pose(draw(pose(t, n)), now, t)
+                msgs.append(("pose", None, draw(pose(t, n))))
+        if agent.robot is not None:  # an external plant: the robot's pose and sensor
+            msgs.append(("robot_pose", None, draw(robot_pose(agent.i, t, n))))
+            msgs.append(("sensed", None, draw(sensed(agent.i, t, n))))
+        out.append(msgs)
+    return out
+
+
+def drive(agent: Agent, draw, ticks: int) -> None:
+    plan = draw(arrivals(agent, ticks))
+    agent.start(WALL0, 0)
+    for k, msgs in enumerate(plan):
+        t = k * agent.period
+        now = WALL0 + t
+        for kind, j, payload in msgs:
+            if kind == "coord":
+                agent.accept(agent.links[j], payload, now, t)
+            elif kind == "pose":
+                agent.accept_pose(payload, now, t)
+            elif kind == "robot_pose":
+                agent.robot.accept_pose(payload, now, t)
+            else:
+                agent.robot.accept_sensed(payload, t)
         agent.tick(k, t, now)
         y = agent.loop.y
         assert all(math.isfinite(c) for c in y)
         assert agent.loop.problem(y, agent.t_state) is None, (y, agent.loop.last_problem)
 
 
-@pytest.mark.parametrize("scenario", ["paper-experiment-circle", "paper-enclosing"])
-def test_no_input_ends_an_agent_or_moves_it_out_of_bounds(scenario):
-    s = load(scenario)
+@st.composite
+def robot_pose(draw, i: int, t: float, n: int):
+    return P.encode(P.RobotPose(P.VERSION, draw(st.sampled_from([i, i, i + 1])), draw(counter), draw(counter),
+                                draw(st.one_of(st.just(t), number)), draw(st.one_of(st.just(WALL0 + t), number)),
+                                [draw(number) for _ in range(n)], draw(number)))
+
+
+@st.composite
+def sensed(draw, i: int, t: float, n: int):
+    others = draw(st.lists(st.lists(number, min_size=n + 1, max_size=n + 1), max_size=5))
+    return P.encode(P.Sensed(P.VERSION, i, draw(counter), draw(st.one_of(st.just(t), number)), WALL0 + t, others))
+
+
+SCENARIOS = [("paper-experiment-circle", []), ("paper-enclosing", []),
+             ("paper-experiment-circle", ["plant.kind=external", "safety.distance=0.05"]),
+             ("enclosing-wave", ["plant.kind=external", "safety.distance=0.5"])]
+
+
+@pytest.mark.parametrize("scenario, overrides", SCENARIOS)
+def test_no_input_ends_an_agent_or_moves_it_out_of_bounds(scenario, overrides):
+    s = load(scenario, overrides)
 
     @settings(max_examples=EXAMPLES, deadline=None, database=None, suppress_health_check=list(HealthCheck))
     @given(st.data())
@@ -72,6 +115,10 @@ def test_no_input_ends_an_agent_or_moves_it_out_of_bounds(scenario):
         agent = Agent(s, 1, 1.0)
         if agent.estimator is not None:  # a tracking robot starts once it has a target position
             agent.estimator.update(0.0, s.target_motion.position(0.0))
+        if agent.robot is not None:  # and an external robot once it has a pose
+            y = s.initial_state(1)
+            agent.robot.accept_pose(P.encode(P.RobotPose(P.VERSION, 1, 7, 0, 0.0, WALL0, list(y[:s.n]), y[s.n])),
+                                    WALL0, 0.0)
         drive(agent, data.draw, ticks=40)
 
     run()

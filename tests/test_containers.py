@@ -146,9 +146,8 @@ def test_the_schedule_is_parsed_and_the_containers_get_the_scenario_without_it(t
     user = tmp_path / "user" / "circle.toml"
     user.parent.mkdir()
     user.write_text(BUILTIN.read_text() + SCHEDULE)
-    with pytest.raises(ScenarioError, match="faults"):
-        load(user)  # the schema does not know the schedule yet: the containers must not see it
-    prepared = prepare(str(user))
+    assert len(load(user).spec.faults.schedule) == 2  # the schema validates it, like `dgvf run`
+    prepared = prepare(str(user))  # acted out from outside: the containers' copy has none
     kill, part = prepared.schedule
     assert (kill.kind, kill.at, kill.duration, kill.robots, kill.heals_at) == ("kill", 15.0, 5.0, (2,), 20.0)
     assert (part.kind, part.groups, part.key) == ("partition", ((0, 1, 2), (3, 4)), "faults.schedule[1]")
@@ -193,16 +192,16 @@ type = "ring"
 
 
 @pytest.mark.parametrize("entry, key, message", [
-    ('kind = "explode"\nat = 1.0', "faults.schedule[0].kind", "not a fault kind; expected one of: partition"),
-    ('kind = "kill"\nrobots = [1]', "faults.schedule[0].at", "missing"),
-    ('kind = "kill"\nat = -1.0\nrobots = [1]', "faults.schedule[0].at", "non-negative"),
-    ('kind = "kill"\nat = 1.0\nduration = 0.0\nrobots = [1]', "faults.schedule[0].duration", "positive"),
-    ('kind = "pause"\nat = 1.0\nrobots = [5]', "faults.schedule[0].robots", "no robot 5"),
-    ('kind = "isolate"\nat = 1.0', "faults.schedule[0].robots", "needs the robots"),
-    ('kind = "partition"\nat = 1.0\ngroups = [[0, 1], [1, 2]]', "faults.schedule[0].groups",
-     "more than one group"),
-    ('kind = "link"\nat = 1.0\nto = [1]\nloss = { percent = 120 }', "faults.schedule[0].loss", "0 < P <= 100"),
-    ('kind = "router_restart"\nat = 1.0\nsite = 2', "faults.schedule[0].site", "site name"),
+    ('kind = "explode"\nat = 1.0', "faults.schedule[0].kind", "expected one of: partition"),
+    ('kind = "kill"\nrobots = [1]', "faults.schedule[0]", "missing required field `at`"),
+    ('kind = "kill"\nat = -1.0\nrobots = [1]', "faults.schedule[0].at", ">= 0.0"),
+    ('kind = "kill"\nat = 1.0\nduration = 0.0\nrobots = [1]', "faults.schedule[0].duration", "> 0.0"),
+    ('kind = "pause"\nat = 1.0\nrobots = [5]', "faults.schedule[0].robots", "robot 5 does not exist"),
+    ('kind = "isolate"\nat = 1.0', "faults.schedule[0]", "missing required field `robots`"),
+    ('kind = "partition"\nat = 1.0\ngroups = [[0, 1], [1, 2]]', "faults.schedule[0].groups[1]", "in two groups"),
+    ('kind = "link"\nat = 1.0\nto = [1]\nloss = { percent = 120 }', "faults.schedule[0].loss.percent", "<= 100"),
+    ('kind = "link"\nat = 1.0\nto = [1]\ndelay = { time_ms = 50.0 }', "faults.schedule[0].loss", "needs loss"),
+    ('kind = "router_restart"\nat = 1.0\nsite = 2', "faults.schedule[0].site", "str"),
 ])
 def test_schedule_errors_name_the_file_and_the_key(tmp_path, entry, key, message):
     user = tmp_path / "bad.toml"
@@ -254,10 +253,11 @@ def test_back_within_tolerance_is_the_first_complete_sample_after_the_heal_that_
     coord = [[0.001]] * 10
     s = recovery.Series(t, path, coord)
     assert recovery.back_within(s, 3.0, 9.0, 5e-3, 1e-2) == 7.0  # 4 is within but 5 is not; 6 is incomplete
-    assert recovery.back_within(s, 3.0, 5.0, 5e-3, 1e-2) is None
+    assert recovery.back_within(s, 3.0, 5.0, 5e-3, 1e-2) == 4.0  # the next fault's start is not in it
+    assert recovery.back_within(s, 3.0, 6.0, 5e-3, 1e-2) is None
     assert recovery.back_within(s, 0.0, 1.0, 5e-3, 1e-2) == 0.0
     s.coord[8] = [0.02]  # a reported coordination error out of tolerance resets it
-    assert recovery.back_within(s, 3.0, 9.0, 5e-3, 1e-2) == 9.0
+    assert recovery.back_within(s, 3.0, math.inf, 5e-3, 1e-2) == 9.0
     assert s.peak(2.0, 3.0) == (0.5, 0.001)
 
 

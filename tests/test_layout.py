@@ -40,3 +40,19 @@ def test_the_whole_core_imports_without_zenoh_or_rerun():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
     assert len(core_modules()) > 15
+
+
+def test_the_images_carry_every_package_the_project_installs():
+    """A top-level package missing from the Docker build context breaks every image build."""
+    import tomllib
+
+    from dgvf.runtime.containers.images import APP_INPUTS
+
+    root = Path(__file__).resolve().parents[1]
+    dirs = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"].values())
+    dockerfile = (root / "deploy" / "Dockerfile").read_text()
+    allowed = {line[1:] for line in (root / ".dockerignore").read_text().splitlines() if line.startswith("!")}
+    for d in sorted(dirs):
+        assert f"COPY {d} /src/{d}" in dockerfile, f"deploy/Dockerfile does not copy {d}/"
+        assert d in allowed, f".dockerignore leaves {d}/ out of the build context"
+        assert d in APP_INPUTS, f"images.APP_INPUTS does not hash {d}/"

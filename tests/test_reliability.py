@@ -143,12 +143,13 @@ def test_scheduled_faults_heal_and_the_fleet_is_back_within_tolerance(tmp_path):
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
     faults = {f["kind"]: f for f in summary["faults"]}
     assert set(faults) == {"kill", "pause", "router_restart", "target_blackout"}
+    log2 = (tmp_path / "logs" / "agent-2.log").read_text()
     for f in faults.values():
-        assert f["times_from_launcher"] and f["healed_at"] is not None, f
-        assert f["recovery_s"] is not None and f["recovery_s"] <= 10.0, f
+        why = json.dumps({"fault": f, "agents": summary["agents"], "final": summary.get("final")}) + "\n" + log2
+        assert f["times_from_launcher"] and f["healed_at"] is not None, why
+        assert f["recovery_s"] is not None and f["recovery_s"] <= 10.0, why
     # a router restart is not N agent restarts; the killed robot is the one restart
     assert summary["agents"]["restarts"] == 1 and summary["agents"]["restarted"] == {"2": 1}
-    log2 = (tmp_path / "logs" / "agent-2.log").read_text()
     assert log2.count("running as pid") == 2 and "resumed at x = (" in log2  # not from its start pose
     assert summary["messages"]["guard_events"] == 0
     # traffic flows again soon after the router's return: the first complete sample

@@ -133,7 +133,6 @@ def start_swarm(tmp_path: Path, procs: Processes, scenario: str, extra: list[str
 
 def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
     """Everything on the swarm's keys, read off the network by an outside session."""
-    import zenoh
     from zenoh.handlers import FifoChannel
 
     from dgvf.runtime.net import open_session

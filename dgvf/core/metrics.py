@@ -48,20 +48,22 @@ def converged_at(times: Sequence[float], path_max: Sequence[float],
     return t_conv
 
 
-def back_within(times: Sequence[float], ok: Sequence[bool], heal: float, until: float) -> float | None:
-    """After a fault healed at ``heal``: the first sample time from which every sample up to
-    ``until`` (the next fault, or the end) is within tolerance; None if that never happens."""
+def back_within(times: Sequence[float], exceeds: Sequence[bool], complete: Sequence[bool],
+                heal: float, until: float) -> float | None:
+    """After a fault healed at ``heal``: the first complete sample time from which no reported
+    error leaves the tolerances before ``until`` (the next fault's start; inf: the end); None if
+    there is none. ``exceeds[k]``: a reported error of sample k is out of tolerance. A sample
+    with reports missing (late under load, or a robot being cut off as the next fault starts)
+    says nothing either way: it neither counts as back nor resets the recovery."""
     t_back = None
-    seen = False
-    for t, good in zip(times, ok, strict=True):
-        if t < heal - 1e-9 or t > until + 1e-9:
+    for t, bad, full in zip(times, exceeds, complete, strict=True):
+        if t < heal - 1e-9 or t >= until - 1e-9:
             continue
-        seen = True
-        if good and t_back is None:
-            t_back = t
-        elif not good:
+        if bad:
             t_back = None
-    return t_back if seen else None
+        elif t_back is None and full:
+            t_back = t
+    return t_back
 
 
 def _finite(v):

@@ -121,7 +121,7 @@ def cmd_run(args) -> int:
                record=args.record, summary=args.summary, out_dir=args.out, delay_ms=args.delay_ms,
                jitter_ms=args.jitter_ms, loss_pct=args.loss_pct, start_timeout=args.start_timeout,
                router=args.router, credentials=args.credentials, secure=args.secure, restart=args.restart,
-               zenoh_config=args.zenoh_config)
+               zenoh_config=args.zenoh_config, plant=args.plant)
 
 
 def cmd_credentials(args) -> int:
@@ -188,6 +188,10 @@ def add_commands(sub) -> None:
     p.add_argument("--jitter-ms", type=positive, help="... with this jitter (ms)")
     p.add_argument("--loss-pct", type=finite, help="inject this loss on every link (percent)")
     p.add_argument("--start-timeout", type=positive, help="seconds to wait for every agent to come up")
+    p.add_argument("--plant", choices=["internal", "external"],
+                   help="internal: each agent simulates its robot; external: `dgvf plant` does, and the "
+                        "agents only read poses and send commands, as with real robots (default: the "
+                        "scenario's plant.kind)")
     p.add_argument("--restart", choices=["never", "on-failure"], default="never",
                    help="restart an agent (or the target) that dies, with backoff (default never)")
     p.add_argument("--router", metavar="ENDPOINT",

@@ -136,11 +136,14 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
         record: str | None = None, summary: str | None = None, out_dir: str | None = None,
         delay_ms: float | None = None, jitter_ms: float | None = None, loss_pct: float | None = None,
         start_timeout: float | None = None, router: str | None = None, credentials: str | None = None,
-        secure: bool = False, restart: str = "never", zenoh_config: str | None = None) -> int:
+        secure: bool = False, restart: str = "never", zenoh_config: str | None = None,
+        plant: str | None = None) -> int:
     from dgvf.runtime import security
     from dgvf.runtime.security import Credentials
 
     overrides = list(overrides) + fault_overrides(delay_ms, jitter_ms, loss_pct)
+    if plant is not None:
+        overrides.append(f"plant.kind={plant}")
     if duration is not None:
         overrides.append(f"duration={float(duration)}")
     s: Scenario = load(scenario, overrides)  # validated (and expressions cached) before anything starts
@@ -219,6 +222,8 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
                                         "--summary", str(summary_path), "--until", repr(T), "--no-status"])
         if s.spec.target is not None:
             sup.spawn("target", ["target", "--scenario", scenario, *common], restartable=True)
+        if s.spec.plant.kind == "external":  # the robots' stand-in hardware and motion capture
+            sup.spawn("plant", ["plant", "--scenario", scenario, *common], restartable=True)
         for i in range(s.count):
             sup.spawn(f"agent-{i}", ["agent", "--scenario", scenario, "--id", str(i), *common,
                                      "--state-file", str(state_dir / f"agent-{i}.state")], restartable=True)
@@ -235,7 +240,7 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
             if epoch:
                 query.reply(query.key_expr, repr(epoch[0]).encode())
 
-        queryable = session.declare_queryable(keys.epoch, on_query)
+        epoch_queryable = session.declare_queryable(keys.epoch, on_query)  # noqa: F841 (held for the run)
         events = session.declare_publisher(keys.events, congestion_control=zenoh.CongestionControl.BLOCK,
                                            reliability=zenoh.Reliability.RELIABLE)
         alive_sub = session.liveliness().declare_subscriber(f"dgvf/{s.name}/alive/agent/*",

@@ -27,6 +27,7 @@ from dgvf.runtime import ros2
 @dataclass(frozen=True)
 class Pose:
     t_sim: float
+    t_wall: float            # s, UNIX time it was measured (sent)
     p: tuple[float, ...]
     theta: float
     inc: int | None = None   # dgvf format only: ROS messages carry neither
@@ -82,13 +83,14 @@ class RobotIO:
     def decode_pose(self, payload: bytes, validator: P.Validator) -> Pose | None:
         if self.topics is None:
             msg = validator.robot_pose(payload, self.i, self.n)
-            return None if msg is None else Pose(msg.t_sim, tuple(msg.p), msg.theta, msg.inc, msg.seq)
+            return None if msg is None else Pose(msg.t_sim, msg.t_wall, tuple(msg.p), msg.theta, msg.inc, msg.seq)
         msg = self.topics.decode_pose_stamped(payload)
         if msg is None:
             return validator.reject("malformed")
         if not msg.finite:
             return validator.reject("not finite")
-        return Pose(self.sim_time(msg.stamp.to_seconds()), tuple(msg.position[: self.n]), msg.yaw)
+        wall = msg.stamp.to_seconds()
+        return Pose(self.sim_time(wall), wall, tuple(msg.position[: self.n]), msg.yaw)
 
     # --- commands (the agent sends, the plant or the robot receives) ----------------------------------
 

@@ -33,7 +33,7 @@ from dgvf.runtime.containers.docker import DockerError
 ZENOHD_VERSION = "1.10.2"
 #: What goes into dgvf-robot and dgvf-monitor (the Dockerfile's build context, .dockerignore).
 APP_INPUTS = ("deploy/Dockerfile", "deploy/requirements-robot.txt", "deploy/requirements-monitor.txt",
-              "pyproject.toml", "README.md", "dgvf", "agent", "target", "monitor")
+              "pyproject.toml", "README.md", "dgvf", "agent", "target", "monitor", "plant")
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from dgvf.core import metrics
+
 
 @dataclass(frozen=True)
 class Series:
@@ -64,28 +66,19 @@ def read(recording: str | Path) -> Series:
 
 
 def back_within(series: Series, after: float, until: float, tol_path: float, tol_coord: float) -> float | None:
-    """First complete sample time >= ``after`` within tolerance, with no reported error out of
-    tolerance from then up to ``until``; None if there is none."""
-    found = None
-    for k, t in enumerate(series.t):
-        if t < after:
-            continue
-        if t > until:
-            break
-        if series.exceeds(k, tol_path, tol_coord):
-            found = None
-        elif found is None and series.complete(k):
-            found = t
-    return found
+    """dgvf.core.metrics.back_within over the recording's series."""
+    n = len(series.t)
+    return metrics.back_within(series.t, [series.exceeds(k, tol_path, tol_coord) for k in range(n)],
+                               [series.complete(k) for k in range(n)], after, until)
 
 
-def report(series: Series, schedule: list, tol_path: float, tol_coord: float, end: float) -> list[dict]:
+def report(series: Series, schedule: list, tol_path: float, tol_coord: float) -> list[dict]:
     """For each fault of the schedule (scenario.Fault): its peak errors from its start to the next
     fault's start, and when the fleet was back within tolerance after its heal (None: never)."""
     out = []
     starts = sorted(f.at for f in schedule)
     for f in schedule:
-        nxt = min((s for s in starts if s > f.at), default=end)
+        nxt = min((s for s in starts if s > f.at), default=math.inf)
         back = None if f.heals_at is None else back_within(series, f.heals_at, nxt, tol_path, tol_coord)
         peak_path, peak_coord = series.peak(f.at, nxt)
         out.append({"key": f.key, "fault": f.describe(), "at": f.at, "heals_at": f.heals_at,

@@ -1,8 +1,7 @@
 """The scenario as containers get it, and its fault schedule.
 
-The schedule is a list of ``[[faults.schedule]]`` tables (docs/deployment.md has the format).
-It is parsed here, tolerantly, until the scenario schema validates it: keys this module does not
-use are ignored, the ones it uses are checked, and errors name the file and the key. The
+The schedule is a list of ``[[faults.schedule]]`` tables (docs/deployment.md has the format),
+validated by the scenario schema like the rest of the file. The
 schedule is acted out on the containers from outside, so the containers get the scenario
 without it: a copy with only ``faults.schedule`` removed, written next to the generated compose
 file and mounted over the original inside the container (so files next to the scenario, such
@@ -21,7 +20,6 @@ from pathlib import Path
 
 from dgvf.core.scenario.build import Scenario, ScenarioError, builtin_names, parse
 
-KINDS = ("partition", "isolate", "link", "kill", "pause", "router_restart", "target_blackout")
 
 
 @dataclass(frozen=True)
@@ -122,98 +120,51 @@ def prepare(source: str, overrides: list[str] = (), cache_dir: Path | None = Non
     if cache_dir is not None:
         os.environ["DGVF_CACHE_DIR"] = str(cache_dir)
     try:
-        scenario = parse(stripped if stripped is not None else text, name, base, list(overrides))
+        # The whole file is validated (the schedule too, with errors naming the file and key);
+        # the containers' copy without the schedule is then parsed as they will parse it.
+        whole = parse(text, name, base, list(overrides))
+        schedule = container_faults(whole, name)
+        scenario = whole if stripped is None else parse(stripped, name, base, list(overrides))
     finally:
         if cache_dir is not None:
             if old is None:
                 os.environ.pop("DGVF_CACHE_DIR", None)
             else:
                 os.environ["DGVF_CACHE_DIR"] = old
-    schedule = parse_schedule(entries, name, scenario.count) if entries is not None else []
     return Prepared(scenario, source, file, schedule, stripped)
 
 
-def parse_schedule(entries, source: str, robots: int) -> list[Fault]:
-    """The ``[[faults.schedule]]`` entries, checked; errors name ``source`` and the key."""
-    if not isinstance(entries, list):
-        raise ScenarioError(source, "faults.schedule", "expected a list of tables ([[faults.schedule]])")
-    return [_Entry(e, j, source, robots).fault() for j, e in enumerate(entries)]
+def container_faults(scenario: Scenario, source: str) -> list[Fault]:
+    """The schema-validated ``[[faults.schedule]]`` as the host acts it out on containers.
 
-
-@dataclass
-class _Entry:
-    raw: object
-    index: int
-    source: str
-    robots: int
-
-    def fail(self, sub: str, msg: str):
-        key = f"faults.schedule[{self.index}]"
-        raise ScenarioError(self.source, f"{key}.{sub}" if sub else key, msg)
-
-    def number(self, sub: str, required: bool, positive: bool = False) -> float | None:
-        v = self.raw.get(sub)
-        if v is None:
-            if required:
-                self.fail(sub, "missing (seconds of simulated time)")
-            return None
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0 \
-                or (positive and v == 0):
-            self.fail(sub, f"expected a {'positive' if positive else 'non-negative'} number of seconds, "
-                           f"got {v!r}")
-        return float(v)
-
-    def ids(self, sub: str, value=None) -> tuple[int, ...]:
-        v = self.raw.get(sub) if value is None else value
-        if v is None:
-            return ()
-        v = [v] if isinstance(v, int) and not isinstance(v, bool) else v
-        if not isinstance(v, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in v):
-            self.fail(sub, f"expected a robot id or a list of robot ids, got {v!r}")
-        bad = [i for i in v if not 0 <= i < self.robots]
-        if bad:
-            self.fail(sub, f"no robot {bad[0]} in this scenario (robots 0..{self.robots - 1})")
-        return tuple(v)
-
-    def fault(self) -> Fault:
-        e = self.raw
-        if not isinstance(e, dict):
-            self.fail("", "expected a table")
-        kind = e.get("kind")
-        if kind not in KINDS:
-            self.fail("kind", f"{kind!r} is not a fault kind; expected one of: {', '.join(KINDS)}")
-        fault = dict(index=self.index, kind=kind, at=self.number("at", True),
-                     duration=self.number("duration", False, positive=True))
+    A link window becomes iptables loss, which is all a kernel without netem can do: it needs
+    ``loss = { percent = P }``, and what else it asks (delay, duplicates, reordering) is said
+    once at the start instead of silently dropped.
+    """
+    faults = scenario.spec.faults
+    out = []
+    for j, f in enumerate(faults.schedule if faults is not None else ()):
+        kind = type(f).__struct_config__.tag
+        fault = dict(index=j, kind=kind, at=float(f.at),
+                     duration=None if f.duration is None else float(f.duration))
         ignored = []
         if kind in ("isolate", "kill", "pause"):
-            fault["robots"] = self.ids("robots")
-            if not fault["robots"]:
-                self.fail("robots", f"a {kind} needs the robots it affects, e.g. robots = [2]")
+            fault["robots"] = tuple(f.robots)
         elif kind == "partition":
-            groups = e.get("groups")
-            if not isinstance(groups, list) or not groups:
-                self.fail("groups", "expected a list of robot lists, e.g. groups = [[0, 1, 2], [3, 4]]")
-            fault["groups"] = tuple(self.ids(f"groups[{g}]", v) for g, v in enumerate(groups))
-            seen = [i for g in fault["groups"] for i in g]
-            if len(seen) != len(set(seen)):
-                self.fail("groups", "a robot is in more than one group")
+            fault["groups"] = tuple(tuple(g) for g in f.groups)
         elif kind == "router_restart":
-            site = e.get("site")
-            if site is not None and not isinstance(site, str):
-                self.fail("site", f"expected a site name such as \"b\", got {site!r}")
-            fault["site"] = site
+            fault["site"] = f.site
         elif kind == "link":
-            fault["to"], fault["from_"] = self.ids("to"), self.ids("from")
-            loss = e.get("loss")
-            pct = loss.get("percent") if isinstance(loss, dict) else None
-            if isinstance(pct, bool) or not isinstance(pct, int | float) or not 0 < pct <= 100:
-                self.fail("loss", f"a link fault in containers needs loss = {{ percent = P }} with "
-                                  f"0 < P <= 100, got {loss!r}")
-            fault["loss_percent"] = float(pct)
-            if e.get("delay") is not None:
-                ignored.append("delay (no netem in this kernel: use the application's [faults] delay)")
+            fault["to"], fault["from_"] = tuple(f.to or ()), tuple(f.from_ or ())
+            if f.loss is None or not f.loss.percent > 0:
+                raise ScenarioError(source, f"faults.schedule[{j}].loss",
+                                    "a link fault in containers needs loss = { percent = P } with 0 < P <= 100")
+            fault["loss_percent"] = float(f.loss.percent)
+            ignored += [f"{name} (no netem in this kernel: use the application's [faults] {name})"
+                        for name in ("delay", "loss_gemodel", "duplicate", "reorder") if getattr(f, name) is not None]
         fault["ignored"] = tuple(ignored)
-        return Fault(**fault)
+        out.append(Fault(**fault))
+    return out
 
 
 # --- a TOML writer for the scenario copy: everything as key = value, tables inline ------------

@@ -300,8 +300,7 @@ def _finish(prepared: Prepared, plan: cp.Plan, project: str, work: Path, out: Pa
     report = []
     if prepared.schedule:
         series = recovery.read(work / "recording.rrd")
-        end = data.get("sim_time", plan.duration)
-        report = recovery.report(series, prepared.schedule, tol.path, tol.coord, end)
+        report = recovery.report(series, prepared.schedule, tol.path, tol.coord)
     data["containers"] = {
         "project": project,
         "sites": {x.name: list(x.robots) for x in plan.sites},
