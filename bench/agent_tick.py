@@ -27,36 +27,40 @@ def main() -> None:
     ap.add_argument("--id", type=int, default=0)
     ap.add_argument("--ticks", type=int, default=2000)
     args = ap.parse_args()
-    s = load(args.scenario, [])
+    rate = load(args.scenario, []).spec.network.rate_hz
+    # long enough that the robot stays inside the workspace its limits derive from the duration
+    s = load(args.scenario, [f"duration={5 * args.ticks / rate + 10.0}"])
     agent = Agent(s, args.id, 1.0)
     T = agent.period
-    sp = s.spec.speeds
+    wall0 = 1.7e9
+    if agent.estimator is not None:  # a tracking robot starts once it has a target position
+        agent.estimator.update(0.0, s.target_motion.position(0.0))
+    agent.start(wall0, 0)
 
     def message(j: int, k: int) -> bytes:  # neighbour j at tick k, on its reference trajectory
         t = k * T
-        return P.encode(P.Coord(P.VERSION, j, k, t, 1e9 + t, s.w1_ref[j] + sp.w1 * t, s.w2_ref[j] + sp.w2 * t))
+        return P.encode(P.Coord(P.VERSION, j, 1, k + 1, t, wall0 + t,
+                                [ref[j] + v * t for ref, v in zip(s.w_ref, s.speeds, strict=True)]))
 
-    parts = {"receive (decode, validate, predict)": [], "publish (encode own message, telemetry)": [],
-             "integrate to the next tick": []}
+    parts = {"receive (decode, validate, admit, predict)": [],
+             "tick (integrate to the next tick, encode own message, telemetry)": []}
+    k = 0
     for _ in range(5):
         sums = dict.fromkeys(parts, 0.0)
-        k0 = 10
-        for k in range(k0, k0 + args.ticks):
+        for _ in range(args.ticks):
             t = k * T
-            raw = [(link, message(link.sender, k - 1)) for link in agent.links]
+            now = wall0 + t
+            raw = [(link, message(link.sender, k - 1)) for link in agent.links] if k else []
             c0 = time.perf_counter()
             for link, payload in raw:
-                agent.accept(link, payload, t)
-            agent.table.release(t, t)
+                agent.accept(link, payload, now, t)
+            agent.table.release(now, t)
             c1 = time.perf_counter()
-            agent.coord_payload(k, t)
-            if k % agent.telemetry_every == 0:
-                agent.state_payload(k, t)
+            agent.tick(k, t, now)
             c2 = time.perf_counter()
-            agent.loop.advance(t, t + T)
-            c3 = time.perf_counter()
-            for name, dt in zip(parts, (c1 - c0, c2 - c1, c3 - c2), strict=True):
+            for name, dt in zip(parts, (c1 - c0, c2 - c1), strict=True):
                 sums[name] += dt
+            k += 1
         for name in parts:
             parts[name].append(sums[name] / args.ticks * 1e6)
     total = 0.0
@@ -65,8 +69,8 @@ def main() -> None:
     for name, values in parts.items():
         m = statistics.median(values)
         total += m
-        print(f"  {name:42s} {m:7.1f}")
-    print(f"  {'total':42s} {total:7.1f}")
+        print(f"  {name:66s} {m:7.1f}")
+    print(f"  {'total':66s} {total:7.1f}")
 
 
 if __name__ == "__main__":

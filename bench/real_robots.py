@@ -1,0 +1,115 @@
+"""The real-robot shape, measured: external plant against internal, and the safety filter.
+
+    python bench/real_robots.py [--only NAME ...] [--filter-cost-only]
+
+Each row is one `dgvf run` with every robot its own process, a real router and the monitor.
+*internal*: each agent integrates its robot. *external*: `dgvf plant` stands in for the robots
+and the motion-capture system (commands act after `plant.latency_ms`, poses carry
+`plant.pose_noise_std` of noise), and the agents only read poses and send commands. Printed:
+converged_at, the final path and coordination errors, the closest two robots came over the
+run, and the samples in which a pair was closer than the safety distance (when the filter is on).
+
+Then the cost of the CBF filter per call, in-process, against the number of robots sensed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from dgvf.runtime.harness import LiveRun
+
+LATENCY = ["--plant", "external", "--set", "plant.latency_ms=30"]
+# 5 mm of pose noise: the measured path error cannot stay below the scenarios' 5 mm tolerance
+# (about 2.5 sigma at the worst of five robots), so these rows count convergence at 20 mm.
+NOISY = [*LATENCY, "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.02"]
+FORMATION_DISTANCE = 0.5   # m, paper-formation: below the closest final spacing of its letters (0.79 m)
+
+CASES = {}
+for name in ("circle", "star"):
+    scenario = f"paper-experiment-{name}"
+    CASES[f"experiment-{name}, internal"] = dict(scenario=scenario, args=[])
+    CASES[f"experiment-{name}, external 30 ms"] = dict(scenario=scenario, args=LATENCY)
+    CASES[f"experiment-{name}, external 30 ms, 5 mm noise"] = dict(scenario=scenario, args=NOISY)
+    CASES[f"experiment-{name}, external 30 ms, 5 mm noise, filter D = 0.1 m"] = dict(
+        scenario=scenario, args=[*NOISY, "--set", "safety.distance=0.1"])
+FORMATION = ["--plant", "external", "--set", "plant.pose_rate_hz=25", "--set", "safety.sensed_rate_hz=25"]
+CASES["formation 82, external, no filter"] = dict(scenario="paper-formation", args=FORMATION, time_scale=2.0)
+CASES[f"formation 82, external, filter D = {FORMATION_DISTANCE} m"] = dict(
+    scenario="paper-formation", time_scale=2.0, args=[*FORMATION, "--set", f"safety.distance={FORMATION_DISTANCE}"])
+
+
+def case(name: str, spec: dict, duration: float | None, out: Path) -> dict:
+    args = [spec["scenario"], *spec["args"]]
+    if duration is not None:
+        args += ["--duration", str(duration)]
+    if "time_scale" in spec:
+        args += ["--time-scale", str(spec["time_scale"])]
+    run = LiveRun(args, out)
+    try:
+        code, summary, _ = run.wait(900)
+    finally:
+        run.stop()
+    final, safety = summary["final"], summary["safety"]
+    return {"case": name, "exit": code, "status": summary["status"], "converged_at": summary["converged_at"],
+            "path": final["path_error_max"], "coord": max(c for c in final["coord_error_max"] if c is not None),
+            "min_distance": safety["min_distance"], "distance": safety["distance"],
+            "samples_closer": safety["samples_with_violations"], "stopped": safety["stopped_at_the_end"],
+            "died": summary["processes"]["died"]}
+
+
+def filter_cost(repeats: int = 5, calls: int = 20000) -> list[tuple[int, float]]:
+    """Microseconds per filter call with k robots sensed around a robot heading into them."""
+    import math
+
+    from dgvf.core.safety import SafetyFilter
+
+    f = SafetyFilter(distance=0.1, gamma=2.0, lookahead=0.05)
+    out = []
+    for k in (0, 1, 2, 4, 8):
+        others = [(0.15 * math.cos(2 * math.pi * j / max(k, 1)) + 0.05, 0.15 * math.sin(2 * math.pi * j / max(k, 1)))
+                  for j in range(k)]
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                f((0.2, 0.0), others)
+            times.append((time.perf_counter() - t0) / calls * 1e6)
+        out.append((k, statistics.median(times)))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="*", help="substrings of the case names to run")
+    ap.add_argument("--duration", type=float, help="override every run's duration (s)")
+    ap.add_argument("--filter-cost-only", action="store_true")
+    args = ap.parse_args()
+    rows = []
+    if not args.filter_cost_only:
+        for name, spec in CASES.items():
+            if args.only and not any(o in name for o in args.only):
+                continue
+            with tempfile.TemporaryDirectory() as d:
+                row = case(name, spec, args.duration, Path(d))
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+        print("\n| case | converged at (s) | final path (m) | final coord | closest pair (m) | samples closer than D |")
+        print("|---|---|---|---|---|---|")
+        for r in rows:
+            conv = "never" if r["converged_at"] is None else f"{r['converged_at']:.2f}"
+            closer = f"{r['samples_closer']} (D = {r['distance']:g} m)" if r["distance"] else "(no filter)"
+            print(f"| {r['case']} | {conv} | {r['path']:.2e} | {r['coord']:.2e} | {r['min_distance']:.3f} | {closer} |")
+    print("\nCBF filter per call (median of 5 x 20000 calls):")
+    for k, us in filter_cost():
+        print(f"  {k} robots sensed: {us:.2f} us")
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+"""The real-robot shape with real processes: agents that only read poses and send commands.
+
+The plant (`dgvf plant`) stands in for the robots and the motion-capture system; in the blackout
+test this file is the motion-capture system itself, so that it can stop publishing poses.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import zenoh
+from runtime_helpers import LiveRun, Processes, processes_with, run_env, wait_until
+from zenoh.handlers import FifoChannel
+
+from dgvf.core.scenario.build import load
+from dgvf.runtime import protocol as P
+from dgvf.runtime.net import open_session
+
+CIRCLE = "paper-experiment-circle"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_the_experiment_converges_with_an_external_plant(tmp_path):
+    """paper-experiment-circle with `dgvf plant` as the robots: 30 ms actuation latency, 5 mm pose
+    noise, the CBF filter on; the fleet converges and no two robots come closer than the distance.
+    The path error is measured on the noisy poses, so it is judged at 20 mm (about 2.5 sigma at
+    the worst of five robots; the scenario's 5 mm is below that noise floor)."""
+    env = run_env()
+    run = LiveRun([CIRCLE, "--plant", "external", "--duration", "30", "--set", "plant.latency_ms=30",
+                   "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.02",
+                   "--set", "safety.distance=0.1"], tmp_path, env)
+    try:
+        code, summary, _ = run.wait(180)
+    finally:
+        run.stop()
+    assert code == 0, (tmp_path / "launcher.err").read_text()
+    assert summary["status"] == "completed" and summary["processes"]["died"] == []
+    # the filter is active in the transient (robots pass 0.14-0.16 m apart), which slows it: converged
+    # at 17.4 s against 5.0 s without the filter in one run
+    assert summary["converged_at"] is not None and summary["converged_at"] < 28.0, summary
+    assert summary["safety"]["violations"] == 0 and summary["safety"]["min_distance"] >= 0.1
+    assert summary["safety"]["stopped_at_the_end"] == []
+    assert processes_with(env) == []
+
+
+def test_a_pose_blackout_stops_the_robot_and_the_telemetry_says_so(tmp_path):
+    """Robot 0's poses come from this test; when they stop, the agent's commands fall to zero
+    within the pose timeout and its state reports `stopped`; fresh poses start it again."""
+    s = load(CIRCLE)
+    keys = P.Keys(s.name)
+    env = run_env()
+    procs = Processes(env)
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    overrides = ["--set", "plant.kind=external", "--set", "plant.pose_timeout=0.3"]
+    try:
+        procs.start(["router", "--listen", endpoint], tmp_path / "router.log")
+        assert wait_until(lambda: socket.socket().connect_ex(("127.0.0.1", port)) == 0, 10)
+        session = open_session("client", [endpoint])
+        try:
+            epoch = time.time() + 3.0
+            session.declare_queryable(keys.epoch, lambda q: q.reply(q.key_expr, repr(epoch).encode()))
+            commands = session.declare_subscriber(keys.robot_cmd(0), FifoChannel(10000))
+            states = session.declare_subscriber(keys.state(0), FifoChannel(10000))
+            poses = session.declare_publisher(keys.robot_pose(0), congestion_control=zenoh.CongestionControl.DROP)
+            procs.start(["target", "--scenario", CIRCLE, "--connect", endpoint, *overrides], tmp_path / "target.log")
+            agent = procs.start(["agent", "--scenario", CIRCLE, "--id", "0", "--connect", endpoint, *overrides],
+                                tmp_path / "agent.log")
+            y0 = s.initial_state(0)
+            validator = P.Validator()
+            seq = 0
+
+            def publish_poses(until_sim: float) -> None:
+                nonlocal seq
+                while (t := time.time() - epoch) < until_sim:
+                    if t >= 0:
+                        seq += 1
+                        poses.put(P.encode(P.RobotPose(P.VERSION, 0, 1, seq, t, time.time(),
+                                                       list(y0[:s.n]), y0[s.n])))
+                    time.sleep(0.01)
+
+            def drain():
+                cmds = [validator.command(bytes(m.payload), 0, 2) for m in iter(commands.try_recv, None)]
+                sts = [validator.state(bytes(m.payload), 0, s.n, s.m) for m in iter(states.try_recv, None)]
+                return [c for c in cmds if c is not None], [x for x in sts if x is not None]
+
+            publish_poses(4.0)  # the robot is held at its start: the field keeps asking it to move
+            cmds, sts = drain()
+            moving = [c for c in cmds if c.t_sim > 1.0]
+            assert moving and all(c.u[0] > 0.0 for c in moving), cmds[-5:]
+            assert sts and not sts[-1].stopped
+            blackout = time.time() - epoch
+            assert wait_until(lambda: time.time() - epoch > blackout + 1.5, 5)
+            cmds, sts = drain()
+            late = [c for c in cmds if c.t_sim > blackout + 0.3 + 0.1]
+            assert late and all(c.u == [0.0, 0.0] for c in late), late[:3]
+            assert any(x.stopped for x in sts if x.t_sim > blackout + 0.4), sts[-3:]
+            publish_poses(blackout + 3.0)  # poses again: moving again
+            cmds, sts = drain()
+            assert any(c.u[0] > 0.0 for c in cmds), cmds[-5:]
+            assert sts and not sts[-1].stopped
+            assert agent.poll() is None
+        finally:
+            session.close()
+    finally:
+        procs.stop()
+    assert processes_with(env) == []
