@@ -12,6 +12,10 @@ missed entirely are skipped and integrated over. At each tick the agent
    neighbour's value predicted to the present and silent neighbours left out; a step that fails
    or leaves the bounds is refused and the robot holds its last good state (agent/plant.py).
 
+A live reconfiguration (`dgvf command`, dgvf.runtime.reconfig) is admitted when it arrives and
+applied at the start of the first tick at or after its t_apply, the same tick for every robot;
+an agent that starts later asks the launcher for the latest one first.
+
 Inputs are bounded: each subscription is a ring of a few messages, newest kept, so a flood on one
 key costs that key's messages only and never delays the others (the Python side sees at most
 the ring per tick). It knows only its own state and its neighbours' messages. SIGINT or SIGTERM
@@ -29,12 +33,14 @@ from collections import Counter
 from typing import NamedTuple
 
 from dgvf.core.estimation import TargetEstimator
-from dgvf.core.limits import derive
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.limits import derive, widen
+from dgvf.core.scenario import live
+from dgvf.core.scenario.build import Scenario, load
 from dgvf.runtime import protocol
 from dgvf.runtime.admission import CoordAdmission, PoseAdmission
 from dgvf.runtime.faults import LinkImpairment, link_spec
 from dgvf.runtime.net import Stop, fetch_epoch, open_session
+from dgvf.runtime.reconfig import Reconfigurations, fleet_config
 from dgvf.runtime.schedule import LinkSchedule, target_cuts, windows
 
 from .neighbours import Link, NeighbourTable
@@ -44,6 +50,7 @@ from .robot import Robot
 
 # Ring sizes: a neighbour sends one message per tick, the target rate / tick rate per tick.
 COORD_RING = 8
+COMMAND_RING = 4
 GUARD_LOG_EVERY = 5.0  # s of wall time between repeated guard reports
 
 
@@ -62,7 +69,7 @@ def log(i: int, text: str) -> None:
 
 class Agent:
     def __init__(self, s: Scenario, i: int, time_scale: float, external_faults: bool = False,
-                 state_file: str | None = None):
+                 state_file: str | None = None, loader=None):
         net = s.spec.network
         self.s, self.i, self.n = s, i, s.n
         self.keys = protocol.Keys(s.name)
@@ -120,6 +127,10 @@ class Agent:
         self.robot = Robot(s, i, limits, lead, self.validator, self.rejected) \
             if s.spec.plant.kind == "external" else None
         self.state_file = StateFile(state_file, self.n + 1 + self.m) if state_file and self.robot is None else None
+        # live reconfigurations: loader(overrides) is this scenario with them (its own --set first)
+        self.reconfig = Reconfigurations(s, loader or (lambda extra: load(s.spec.name, extra)), self.period,
+                                         self.rejected)
+        self.phase = (0.0,) * self.m
         self.ticks = self.late = self.skipped = self.sent = self.substeps = 0
         self.epoch = 0.0
         self._told: set[str] = set()
@@ -152,6 +163,8 @@ class Agent:
         if self.robot is not None:
             self.robot.declare(session)
             self.subscribed.append(self.robot.io.pose_key)
+        self.command_sub = session.declare_subscriber(keys.command, RingChannel(COMMAND_RING))
+        self.subscribed.append(keys.command)
         self.token = session.liveliness().declare_token(keys.alive("agent", self.i))
 
     def receive(self, now: float, t: float) -> None:
@@ -167,6 +180,11 @@ class Agent:
                 self.accept_leader(sample.payload.to_bytes(), now, t)
         if self.robot is not None:
             self.robot.receive(now, t)
+        commands = []
+        while (sample := self.command_sub.try_recv()) is not None:
+            commands.append(sample.payload.to_bytes())
+        if commands:
+            self.accept_commands(commands, t)
 
     def _leader(self, t: float) -> float | None:
         """w1_L(t): the target's parameter predicted to t, or None while it is silent."""
@@ -208,6 +226,44 @@ class Agent:
         elif (reason := self.leader_link.arrive(msg, now, t)) is not None:
             self._tell("the target (leader)", reason, msg, t)
 
+    def accept_commands(self, payloads: list[bytes], t: float) -> None:
+        """Reconfigurations off the network: admitted to wait for their tick, or counted and dropped."""
+        before = self.rejected.total()
+        msg = self.reconfig.receive(payloads, round(t / self.period))
+        if msg is not None:
+            log(self.i, f"reconfiguration {msg.seq} admitted: applies at t = {msg.t_apply:g} s")
+        elif self.rejected.total() > before and (reason := f"command: {self.reconfig.validator.last}") not in self._told:
+            self._told.add(reason)  # one line per reason, as for other inputs; the counts go in Stats
+            log(self.i, f"refused a reconfiguration at t = {t:.2f} s: {self.reconfig.last_problem}; "
+                        f"further ones ({reason}) are counted")
+
+    def reconfigure_due(self, k: int, t: float) -> None:
+        """Switch to a reconfiguration whose tick has come: references, speeds, curves, gains and
+        the bounds of what is believed (never tighter: the old formation's values are in flight)."""
+        due = self.reconfig.due(k)
+        if due is None:
+            return
+        msg, old, new = due
+        self.phase = live.phase(old, new, t, self.phase)
+        self.limits = widen(self.limits, derive(new))
+        speeds = new.speeds
+        for link in self.links:
+            link.ref = new.references(link.sender)
+            a = link.admission
+            a.ref = tuple(r + p for r, p in zip(link.ref, self.phase, strict=True))
+            a.speeds, a.limits = speeds, self.limits
+        if self.leader_link is not None:
+            self.leader_link.admission.limits = self.limits
+        if self.target_admission is not None:
+            self.target_admission.limits = self.limits
+        if self.robot is not None:
+            self.robot.admission.limits = self.limits
+        self.table.speeds = speeds
+        self.loop.reconfigure(new, self.i, self.phase, self.limits)
+        self.s = new
+        log(self.i, f"reconfiguration {msg.seq} applied at t = {t:.3f} s (tick {k}): "
+                    f"{'; '.join(live.describe(old, new))}")
+
     def _tell(self, source: str, reason: str, msg, t: float) -> None:
         """One log line per reason (the counts go to the monitor in Stats)."""
         if reason not in self._told:
@@ -229,7 +285,7 @@ class Agent:
         stopped = self.robot is not None and self.robot.stopped
         return P.encode(P.State(P.VERSION, self.i, self.inc, k, t, time.time(), list(y[:n]), y[n],
                                 list(y[n + 1:]), list(F[n + 1:]), self.table.active, self.substeps,
-                                self.loop.holding, stopped))
+                                self.loop.holding, stopped, self.reconfig.seq))
 
     def stats_payload(self, t: float) -> bytes:
         P, r = protocol, self.robot
@@ -262,6 +318,7 @@ class Agent:
     def tick(self, k: int, t: float, now: float) -> Outbox:
         """One tick after receiving: what to publish."""
         self.ticks += 1
+        self.reconfigure_due(k, t)
         self.table.release(now, t)
         if not self.joined:
             self.joined = self.loop.join(t) or t >= self.join_deadline
@@ -297,9 +354,13 @@ class Agent:
             self.state_file.write(self.epoch, self.t_state, self.loop.y)
         return Outbox(coord, state, stats, command)
 
-    def run(self, epoch: float, stop: Stop) -> None:
+    def run(self, epoch: float, stop: Stop, config: protocol.FleetConfig | None = None) -> None:
         period_wall, net = self.period_wall, self.s.spec.network
         k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
+        if config is not None and config.seq > 0:  # the fleet was reconfigured before this start
+            if self.reconfig.restore(config, k) is not None:
+                log(self.i, f"could not take the fleet's reconfiguration {config.seq}: {self.reconfig.last_problem}")
+            self.reconfigure_due(k, k * self.period)
         self.start(epoch, k)
         log(self.i, f"running as pid {os.getpid()} (incarnation {self.inc:08x}): {net.rate_hz:g} Hz "
                     f"from tick {k}; subscribes to: {' '.join(self.subscribed)}")
@@ -333,11 +394,11 @@ class Agent:
 
 def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
         parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None,
-        external_faults: bool = False, state_file: str | None = None) -> int:
+        external_faults: bool = False, state_file: str | None = None, loader=None) -> int:
     if not 0 <= i < s.count:
         log(i, f"no robot {i} in {s.name} (0..{s.count - 1})")
         return 2
-    agent = Agent(s, i, time_scale, external_faults, state_file)
+    agent = Agent(s, i, time_scale, external_faults, state_file, loader)
     stop = Stop(parent_pid)
     session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
                            announce=lambda text: log(i, text))
@@ -346,7 +407,9 @@ def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, tim
         if epoch is None:
             epoch = fetch_epoch(session, agent.keys.epoch, stop, lambda text: log(i, text))
         if epoch is not None:
-            agent.run(epoch, stop)
+            # after subscribing to commands, so that none falls between the answer and the subscription
+            config = fleet_config(agent.keys, session, timeout=0.5)
+            agent.run(epoch, stop, config)
         agent.token.undeclare()
         return 0
     finally:

@@ -31,21 +31,32 @@ from dgvf.core.scenario.build import Scenario
 class ClosedLoop:
     def __init__(self, scenario: Scenario, i: int, table, target=None, limits: Limits | None = None,
                  leader=None):
-        self.dyn = dyn = scenario.robot_dynamics(i)
-        self.n, self.m = scenario.n, scenario.m
         self.y = scenario.initial_state(i)
-        self.ref = scenario.references(i)
-        self.speeds = scenario.speeds
-        self.kc = scenario.kc
         self.table = table
         self.target = target  # callable t -> (p_hat, v_hat or None), or None for a path
         self.leader = leader  # callable t -> w1_L(t) or None (silent), for a robot that hears it
-        self.kc_leader = scenario.leader_gain(i) if leader is not None else 0.0
         self.limits = limits
         self._heard_leader = False    # the leader was in the last coordination terms
         self.holding = False          # the guard refused the last step
         self.guard_events = 0
         self.last_problem = ""
+        self.phase = (0.0,) * scenario.m  # w_k's nominal value is w_k*' t + w*_k + phase_k
+        self._configure(scenario, i)
+
+    def reconfigure(self, scenario: Scenario, i: int, phase: tuple[float, ...], limits: Limits | None) -> None:
+        """A live reconfiguration (dgvf.runtime.reconfig): the new references, speeds, curves and
+        gains from now on; the state goes on from where it is."""
+        self.phase, self.limits = tuple(phase), limits
+        self._configure(scenario, i)
+
+    def _configure(self, scenario: Scenario, i: int) -> None:
+        self.dyn = dyn = scenario.robot_dynamics(i)
+        self.n, self.m = scenario.n, scenario.m
+        self.ref = scenario.references(i)
+        self.speeds = scenario.speeds
+        self.kc = scenario.kc
+        table, leader = self.table, self.leader
+        self.kc_leader = scenario.leader_gain(i) if leader is not None else 0.0
         ig = scenario.spec.integration
         implicit = dyn.model.exact_transport
         self.h0 = min(1e-3, ig.max_step)
@@ -94,8 +105,8 @@ class ClosedLoop:
         n = self.n
         if not lim.inside(y[:n], margin=lim.orbit_reach + 1.0):
             return "outside the workspace"
-        for k, (s, r, bound) in enumerate(zip(self.speeds, self.ref, lim.w_deviation, strict=True)):
-            if abs(y[n + 1 + k] - s * t - r) > bound:
+        for k, (s, r, p, bound) in enumerate(zip(self.speeds, self.ref, self.phase, lim.w_deviation, strict=True)):
+            if abs(y[n + 1 + k] - s * t - r - p) > bound:
                 return f"w{k + 1} out of range"
         return None
 

@@ -92,12 +92,12 @@ class EpochQuery:
 def run(s: Scenario, connect: list[str], record: str | None = None, summary: str | None = None,
         spawn: bool = False, serve: bool = False, until: float | None = None,
         parent_pid: int | None = None, status: bool = True, epoch: float | None = None,
-        time_scale: float = 1.0, credentials=None, zenoh_config: str | None = None) -> int:
+        time_scale: float = 1.0, credentials=None, zenoh_config: str | None = None, loader=None) -> int:
     import zenoh
     from zenoh.handlers import RingChannel
 
     keys = protocol.Keys(s.name)
-    obs = Observer(s, time_scale)
+    obs = Observer(s, time_scale, loader)
     stop = Stop(parent_pid)
     recording = None
     if record or spawn or serve:
@@ -125,8 +125,15 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
             poses = session.declare_subscriber(keys.pose(s.spec.target.name),
                                                RingChannel(max(64, round(s.spec.target.rate_hz / 10))))
         events = session.declare_subscriber(keys.events, RingChannel(256))
+        commands = session.declare_subscriber(keys.command, RingChannel(16))
         alive = session.liveliness().declare_subscriber(keys.alive_all, RingChannel(1 << 12), history=True)
         asking = EpochQuery(session, keys.epoch) if epoch is None else None
+        from dgvf.runtime.reconfig import fleet_config
+
+        # a monitor started mid-run learns the formation the fleet runs (after subscribing to commands)
+        config = fleet_config(keys, session, timeout=0.5)
+        if config is not None and (text := obs.restore(config)) and recording:
+            recording.event(obs.events[-1][0], text, "INFO")
         last_summary = time.monotonic()
         finished = False
         give_up = None
@@ -151,6 +158,13 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
             while (sample := events.try_recv()) is not None:
                 if (text := obs.add_event(sample.payload.to_bytes())) and recording:
                     recording.event(obs.events[-1][0], text, obs.events[-1][1])
+            payloads = []
+            while (sample := commands.try_recv()) is not None:
+                payloads.append(sample.payload.to_bytes())
+            if payloads and (text := obs.add_commands(payloads)):
+                print(f"monitor: {text}", file=sys.stderr, flush=True)
+                if recording:
+                    recording.event(obs.events[-1][0], text, "INFO")
             if poses is not None:
                 while (sample := poses.try_recv()) is not None:
                     obs.add_pose(sample.payload.to_bytes())

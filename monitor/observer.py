@@ -12,6 +12,11 @@ when the robots track the target.
 Restarts are told by incarnation (an agent that reports with a new one started again), not by
 liveliness, which a router restart takes away from every agent at once.
 
+A live reconfiguration (dgvf.runtime.reconfig) is admitted as the agents admit it, and from its
+tick on samples are compared with its references, speeds and curves: the monitor switches at the
+tick the agents switch. Each robot's telemetry says which reconfiguration it runs, so one that
+did not switch is named in the summary.
+
 Inputs are believed as the agents believe theirs (dgvf.runtime.admission): nothing from the
 future (once the epoch is known), no target position it could not have reached, no telemetry
 whose tick and time disagree. Without that, one forged message could take over the view.
@@ -28,9 +33,11 @@ from dataclasses import dataclass, field
 from dgvf.core import metrics
 from dgvf.core.backend import SCALAR
 from dgvf.core.limits import derive
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import live
+from dgvf.core.scenario.build import Scenario, load
 from dgvf.runtime import protocol
 from dgvf.runtime.admission import PoseAdmission
+from dgvf.runtime.reconfig import Reconfigurations
 from dgvf.runtime.schedule import windows
 
 
@@ -46,6 +53,7 @@ class Sample:
     complete: bool               # every robot reported
     leader: float = math.nan     # a pinned target: max over robots |w1_i - w1*_i - w1_L(t)|
     min_distance: float = math.inf   # m, the closest pair of robots that reported
+    formation: Formation | None = None   # the references it was compared with
 
     @property
     def path_max(self) -> float:
@@ -65,6 +73,23 @@ def _nanmax(values):
 
 
 @dataclass
+class Formation:
+    """References, speeds and curves in force from tick ``tick`` on (seq 0: the scenario's)."""
+
+    tick: int
+    seq: int
+    scenario: Scenario
+    dynamics: list
+    overrides: list[str] = field(default_factory=list)
+    what: str = ""
+    not_switched: set = field(default_factory=set)   # robots whose telemetry ran another one
+
+    @classmethod
+    def of(cls, s: Scenario, tick: int = 0, seq: int = 0, overrides=(), what: str = "") -> Formation:
+        return cls(tick, seq, s, [s.robot_dynamics(i) for i in range(s.count)], list(overrides), what)
+
+
+@dataclass
 class Fault:
     """A scheduled fault as the monitor saw it: planned window, and the launcher's actual times."""
 
@@ -79,7 +104,7 @@ class Fault:
 
 
 class Observer:
-    def __init__(self, scenario: Scenario, time_scale: float = 1.0):
+    def __init__(self, scenario: Scenario, time_scale: float = 1.0, loader=None):
         s = self.s = scenario
         self.n = s.n
         self.edges = s.graph.edges
@@ -104,6 +129,11 @@ class Observer:
         self.last: Sample | None = None
         self.last_complete: Sample | None = None
         self.validator = protocol.Validator()
+        self.reconfig = Reconfigurations(s, loader or (lambda extra: load(s.spec.name, extra)), self.period,
+                                         self.validator.rejected)
+        self.formations = [Formation.of(s)]
+        # the monitor polls every 50 ms: what reached an agent in time may reach it a little later
+        self.command_slack = 2 * self.period + 0.1 * time_scale
         self.latest_t = 0.0
         self.t_now: float | None = None   # the simulated clock, once the epoch is known
         self.min_distance = math.inf      # m, the closest two robots came over the run
@@ -169,6 +199,32 @@ class Observer:
                 f.healed_at = msg.t_sim
         level = "WARN" if msg.phase == "start" else "INFO"
         return self.event(msg.t_sim, level, msg.text)
+
+    def add_commands(self, payloads: list[bytes]) -> str | None:
+        """Reconfigurations off the network; returns the event text of one admitted."""
+        t = self.t_now if self.t_now is not None else 0.0
+        msg = self.reconfig.receive(payloads, math.floor((t - self.command_slack) / self.period))
+        return None if msg is None else self._switch()
+
+    def restore(self, cfg: protocol.FleetConfig) -> str | None:
+        """At the start: the launcher's latest reconfiguration (a monitor started mid-run)."""
+        if cfg.seq <= self.reconfig.seq or self.reconfig.restore(cfg, 0) is not None:
+            return None
+        return self._switch()
+
+    def _switch(self) -> str | None:
+        seq = max(self.reconfig.pending)
+        k = self.reconfig.pending[seq][0]
+        msg, old, new = self.reconfig.due(k)
+        what = "; ".join(live.describe(old, new))
+        self.formations.append(Formation.of(new, k, msg.seq, msg.overrides, what))
+        self.formations.sort(key=lambda f: (f.tick, f.seq))
+        return self.event(k * self.period, "INFO", f"reconfiguration {msg.seq} at t = {k * self.period:.3f} s: "
+                                                   f"{what} ({' '.join(msg.overrides)})")
+
+    def formation_at(self, tick: int) -> Formation:
+        j = bisect.bisect_right([f.tick for f in self.formations], tick) - 1
+        return self.formations[max(0, j)]
 
     def event(self, t: float, level: str, text: str) -> str:
         self.events.append((t, level, text))
@@ -241,32 +297,36 @@ class Observer:
 
     def evaluate(self, tick: int, states: dict[int, protocol.State], complete: bool) -> Sample:
         s, nan, m = self.s, math.nan, self.s.m
+        form = self.formation_at(tick)
+        w_ref, speeds = form.scenario.w_ref, form.scenario.speeds
+        if form.seq:
+            form.not_switched.update(i for i, st in states.items() if st.formation != form.seq)
         t = tick * self.period if not states else next(iter(states.values())).t_sim
         target = self.target_at(t) if s.tracks_target else None
         path = [nan] * s.count
         speed = [[nan] * s.count for _ in range(m)]
         for i, st in states.items():
-            dyn = self.dynamics[i]
+            dyn = form.dynamics[i]
             if dyn.f is None and target is None:
                 continue
             y = (*st.x, st.theta, *st.w)
             fld = dyn.field(y, (target, None) if dyn.f is None else None, SCALAR)
             path[i] = math.sqrt(sum(p * p for p in fld.phi))
             for k in range(m):
-                speed[k][i] = abs(st.dw[k] - s.speeds[k])
+                speed[k][i] = abs(st.dw[k] - speeds[k])
         coord = [[] for _ in range(m)]
         for a, b in self.edges:
             for k in range(m):
-                coord[k].append(abs((states[a].w[k] - s.w_ref[k][a]) - (states[b].w[k] - s.w_ref[k][b]))
+                coord[k].append(abs((states[a].w[k] - w_ref[k][a]) - (states[b].w[k] - w_ref[k][b]))
                                 if a in states and b in states else nan)
         leader = nan
         if s.leader is not None and states:
             w_l = s.leader.parameter(t)
-            leader = max(abs(st.w[0] - s.w_ref[0][i] - w_l) for i, st in states.items())
+            leader = max(abs(st.w[0] - w_ref[0][i] - w_l) for i, st in states.items())
         pts = [st.x for st in states.values()]
         closest = min((math.dist(a, b) for j, a in enumerate(pts) for b in pts[j + 1:]), default=math.inf)
         self._safety(closest, pts)
-        sample = Sample(tick, t, states, path, coord, speed, target, complete, leader, closest)
+        sample = Sample(tick, t, states, path, coord, speed, target, complete, leader, closest, form)
         self.times.append(t)
         self.path_max.append(sample.path_max)
         self.coord_max.append(sample.coord_max)
@@ -355,6 +415,23 @@ class Observer:
                         "times_from_launcher": bool(f.seen)})
         return out
 
+    def reconfiguration_report(self) -> list[dict]:
+        """Each reconfiguration: when it applied, and when the fleet was within tolerance of the new
+        formation (up to the next one, or the end); time_to_formation_s is the difference."""
+        tol = self.s.spec.tolerances
+        exceeds = [p > tol.path or c > tol.coord for p, c in zip(self.path_max, self.coord_max, strict=True)]
+        forms = self.formations[1:]
+        out = []
+        for j, f in enumerate(forms):
+            applied = f.tick * self.period
+            until = forms[j + 1].tick * self.period if j + 1 < len(forms) else math.inf
+            back = metrics.back_within(self.times, exceeds, self.complete, applied, until)
+            out.append({"seq": f.seq, "overrides": f.overrides, "what": f.what, "applied_at": round(applied, 3),
+                        "back_within_tolerance_at": None if back is None else round(back, 3),
+                        "time_to_formation_s": None if back is None else round(back - applied, 3),
+                        "robots_not_switched": sorted(f.not_switched)})
+        return out
+
     def summary(self, status: str = "completed") -> dict:
         s = self.s
         tol = s.spec.tolerances
@@ -391,6 +468,7 @@ class Observer:
                     "holding": sorted(i for i, st in (last.states.items() if last else ()) if st.holding)},
             samples={"total": len(self.times), "complete": sum(self.complete)},
             faults=self.fault_report(),
+            reconfigurations=self.reconfiguration_report(),
             events=[{"t": round(t, 3), "level": lv, "text": tx} for t, lv, tx in self.events[-200:]],
             **extra)
 

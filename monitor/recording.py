@@ -139,8 +139,9 @@ class Recording:
         strips, strip_colors, points, point_colors = [], [], [], []
         for i in ids:
             st = sample.states[i]
-            dyn = s.robot_dynamics(i) if i not in self._dyn else self._dyn[i]
-            self._dyn[i] = dyn
+            # a live reconfiguration may change a robot's curves: the sample's formation has them
+            dyn = sample.formation.dynamics[i] if sample.formation is not None else self._dyn.setdefault(
+                i, s.robot_dynamics(i))
             if dyn.f is None:
                 if sample.target is None:
                     continue

@@ -51,6 +51,13 @@ def test_access_control_denies_by_default_and_lets_each_identity_do_only_its_job
     assert f"{base}/agent/0/coord" not in heard and f"{base}/target/target/pose" in heard  # ring neighbours only
     assert allowed("monitor", "ingress", "put") == [] and allowed("monitor", "ingress", "declare_queryable") == []
     assert allowed("target", "ingress", "put") == [f"{base}/target/target/**"]
-    assert allowed("launcher", "ingress", "declare_queryable") == [f"{base}/epoch"]
+    assert allowed("launcher", "ingress", "declare_queryable") == [f"{base}/config", f"{base}/epoch"]
     for identity in ("agent-2", "target", "monitor", "commander"):
         assert allowed(identity, "ingress", "declare_queryable") == []  # only the launcher answers the start
+    # live reconfiguration: only the commander puts a command; agents and the launcher hear it
+    for identity in ("launcher", "monitor", "target", "agent-2"):
+        assert f"{base}/command" not in allowed(identity, "ingress", "put")
+    assert allowed("commander", "ingress", "put") == [f"{base}/command"]
+    assert f"{base}/command" in allowed("agent-2", "egress", "put")
+    assert f"{base}/command" in allowed("launcher", "egress", "put")
+    assert allowed("commander", "ingress", "query") == allowed("agent-2", "ingress", "query")[:1] == [f"{base}/config"]

@@ -174,3 +174,17 @@ def derive(s: Scenario) -> Limits:
         orbit_reach=reach,
         robot_speed=robot_speed,
     )
+
+
+def widen(a: Limits, b: Limits) -> Limits:
+    """Bounds that hold both a and b: a live reconfiguration never tightens what a robot admits
+    (values of the old formation are still on their way when the new one starts)."""
+    return Limits(
+        clock_skew=max(a.clock_skew, b.clock_skew),
+        w_deviation=tuple(map(max, a.w_deviation, b.w_deviation)),
+        w_rate=tuple(map(max, a.w_rate, b.w_rate)),
+        workspace=(tuple(map(min, a.workspace[0], b.workspace[0])), tuple(map(max, a.workspace[1], b.workspace[1]))),
+        target_speed=max(a.target_speed, b.target_speed),
+        orbit_reach=max(a.orbit_reach, b.orbit_reach),
+        robot_speed=max(a.robot_speed, b.robot_speed),
+    )

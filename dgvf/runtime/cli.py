@@ -1,4 +1,5 @@
-"""Subcommands of the distributed runtime: router, agent, target, plant, monitor, run, credentials."""
+"""Subcommands of the distributed runtime: router, agent, target, plant, monitor, run, command,
+credentials."""
 
 from __future__ import annotations
 
@@ -63,6 +64,13 @@ def _load(args):
     return load(args.scenario, args.overrides)
 
 
+def _loader(args):
+    """The scenario with a live reconfiguration's overrides after this process's own."""
+    from dgvf.core.scenario.build import load
+
+    return lambda extra: load(args.scenario, [*args.overrides, *extra])
+
+
 def _connect(args) -> list[str]:
     return args.connect or [DEFAULT_ENDPOINT]
 
@@ -86,7 +94,7 @@ def cmd_agent(args) -> int:
 
     return run(_load(args), args.id, _connect(args), args.epoch, args.time_scale, args.exit_with_parent,
                credentials=_credentials(args, f"agent-{args.id}"), zenoh_config=args.zenoh_config,
-               external_faults=args.external_faults, state_file=args.state_file)
+               external_faults=args.external_faults, state_file=args.state_file, loader=_loader(args))
 
 
 def cmd_target(args) -> int:
@@ -109,7 +117,7 @@ def cmd_monitor(args) -> int:
     return run(_load(args), _connect(args), record=args.record, summary=args.summary, spawn=args.spawn,
                serve=args.serve, until=args.until, parent_pid=args.exit_with_parent,
                status=not args.no_status, epoch=args.epoch, time_scale=args.time_scale,
-               credentials=_credentials(args, "monitor"), zenoh_config=args.zenoh_config)
+               credentials=_credentials(args, "monitor"), zenoh_config=args.zenoh_config, loader=_loader(args))
 
 
 def cmd_run(args) -> int:
@@ -122,6 +130,18 @@ def cmd_run(args) -> int:
                jitter_ms=args.jitter_ms, loss_pct=args.loss_pct, start_timeout=args.start_timeout,
                router=args.router, credentials=args.credentials, secure=args.secure, restart=args.restart,
                zenoh_config=args.zenoh_config, plant=args.plant)
+
+
+def cmd_command(args) -> int:
+    from dgvf.runtime.command import command
+    from dgvf.runtime.net import open_session
+
+    if not args.overrides:
+        raise SystemExit("error: give the change as --set KEY=VALUE (as for a scenario)")
+    creds = _credentials(args, "commander")
+    return command(args.scenario, args.overrides,
+                   lambda: open_session("client", _connect(args), credentials=creds, config_file=args.zenoh_config),
+                   margin=args.margin, timeout=args.timeout)
 
 
 def cmd_credentials(args) -> int:
@@ -203,6 +223,20 @@ def add_commands(sub) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (as for `dgvf sim`)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("command", help="change a running fleet's formation (offsets, orbits, speeds, groups) "
+                                       "at one future tick of every robot")
+    p.add_argument("scenario", help="the scenario the fleet runs (a file or a built-in name)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="the change, as a scenario override (repeatable)")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help=f"the fleet's router (repeatable; default {DEFAULT_ENDPOINT})")
+    p.add_argument("--margin", type=positive, default=1.0, metavar="S",
+                   help="apply this many wall seconds from now, so that every agent has it in time (default 1)")
+    p.add_argument("--timeout", type=positive, default=10.0, metavar="S",
+                   help="seconds to wait for the launcher's answer (default 10)")
+    _network(p)
+    p.set_defaults(func=cmd_command)
 
     p = sub.add_parser("credentials", help="make a CA, a certificate per process and the router's "
                                            "access control for a scenario")

@@ -8,6 +8,10 @@ epoch, which this process answers once every agent's liveliness token is up. Dur
 executes the schedule's process faults (dgvf.runtime.injector), restarts dead agents if asked
 to, and shows progress from the monitor's summary, which the monitor rewrites every second.
 
+It also keeps the fleet's latest live reconfiguration (`dgvf command`, dgvf.runtime.command):
+it hears ``command``, admits what the agents admit, and answers ``config`` with the latest, the
+run's own overrides and the clock, so a commander and a process started later agree with the fleet.
+
 With ``router`` it uses an existing router (zenohd on a site, say) instead of starting one;
 with ``credentials`` (or ``secure``, which makes them) every process presents its own
 certificate and the router enforces the scenario's access control (dgvf.runtime.security).
@@ -93,6 +97,13 @@ def report(data: dict) -> list[str]:
     if a:
         lines.append(f"  agents: {a.get('reporting')} of {data['robots']} reporting at the end, "
                      f"{a.get('restarts')} restarts" + (f", holding: {a['holding']}" if a.get("holding") else ""))
+    for rc in data.get("reconfigurations", []):
+        back = rc.get("back_within_tolerance_at")
+        lines.append(f"  reconfiguration {rc['seq']} ({rc['what']}): applied at {rc['applied_at']} s, within "
+                     "tolerance of the new formation "
+                     + ("never" if back is None else f"at {back} s ({rc['time_to_formation_s']} s after)")
+                     + (f"; robots {rc['robots_not_switched']} did not switch" if rc.get("robots_not_switched")
+                        else ""))
     for fault in data.get("faults", []):
         back = fault.get("back_within_tolerance_at")
         lines.append(f"  fault {fault['index']} ({fault['what']}): started {fault['started_at']} s, healed "
@@ -241,6 +252,23 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
                 query.reply(query.key_expr, repr(epoch[0]).encode())
 
         epoch_queryable = session.declare_queryable(keys.epoch, on_query)  # noqa: F841 (held for the run)
+        from dgvf.runtime.command import ConfigStore
+
+        store = ConfigStore(scenario, s, overrides, time_scale)
+        config_queryable = session.declare_queryable(  # noqa: F841 (held for the run)
+            keys.config, lambda query: query.reply(query.key_expr, store.reply))
+        commands = session.declare_subscriber(keys.command, RingChannel(16))
+
+        def follow_commands() -> None:
+            payloads = []
+            while (smp := commands.try_recv()) is not None:
+                payloads.append(smp.payload.to_bytes())
+            if payloads:
+                msg = store.receive(payloads, t_sim())
+                if msg is not None:
+                    say(f"reconfiguration {msg.seq} at t = {msg.t_apply:.3f} s: {' '.join(msg.overrides)}")
+                elif store.reconfig.last_problem:
+                    say(f"refused a reconfiguration: {store.reconfig.last_problem}")
         events = session.declare_publisher(keys.events, congestion_control=zenoh.CongestionControl.BLOCK,
                                            reliability=zenoh.Reliability.RELIABLE)
         alive_sub = session.liveliness().declare_subscriber(f"dgvf/{s.name}/alive/agent/*",
@@ -268,6 +296,7 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
                 return EXIT_FAILED
             time.sleep(0.05)
         epoch.append(time.time() + 0.5)
+        store.started(epoch[0])
         say(f"all {s.count} agents up; start (sim time runs {time_scale:g}x wall time for {T:g} s)")
 
         from dgvf.runtime.injector import Injector
@@ -286,6 +315,7 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
                 break
             injector.due(t_sim())
             follow_liveliness()
+            follow_commands()
             for _, text in sup.watch(t_sim()):
                 if status is not None:
                     status.close()

@@ -3,7 +3,9 @@
 Between agents only ``Coord`` travels: the sender's virtual coordinates w = (w1, ..., w_m), its
 id, its incarnation and sequence number, and two times (about 50 bytes). Everything else
 (``State``, ``Stats``) is telemetry for the monitor and never feeds back into control; ``Pose``
-is the target's position, ``Event`` the launcher's record of an injected fault.
+is the target's position, ``Event`` the launcher's record of an injected fault, ``Reconfigure``
+a live change of the formation (the commander's) and ``FleetConfig`` the latest one (the
+launcher's answer to a query, for processes that start later).
 
 Messages are msgpack arrays (msgspec structs with ``array_like``), versioned by their first
 element. ``Validator`` checks what a message is: size, version, types, finiteness, lengths and
@@ -31,6 +33,9 @@ MAX_POSE_BYTES = 96
 MAX_EVENT_BYTES = 1024
 MAX_TELEMETRY_BYTES = 65536
 MAX_EPOCH_BYTES = 64
+MAX_RECONFIG_BYTES = 8192
+MAX_OVERRIDES = 64        # overrides a reconfiguration may carry
+MAX_OVERRIDE_CHARS = 1024
 MAX_COORDINATES = 8       # virtual coordinates per robot a receiver decodes at most
 
 
@@ -74,6 +79,11 @@ class Keys:
     @property
     def command(self) -> str:
         return f"dgvf/{self.swarm}/command"
+
+    @property
+    def config(self) -> str:
+        """The latest reconfiguration: a query the launcher answers."""
+        return f"dgvf/{self.swarm}/config"
 
     def leader(self, name: str) -> str:
         return f"dgvf/{self.swarm}/target/{name}/leader"
@@ -137,6 +147,7 @@ class State(msgspec.Struct, array_like=True, frozen=True):
     substeps: int     # integrator steps in the last tick
     holding: bool     # the loop guard holds the last good state (a failed or out-of-bounds step)
     stopped: bool     # external plant: no fresh pose, the robot is told to stop
+    formation: int = 0  # the sequence number of the reconfiguration it runs (0: the scenario's)
 
 
 class LinkStats(msgspec.Struct, array_like=True, frozen=True):
@@ -233,6 +244,31 @@ class Event(msgspec.Struct, array_like=True, frozen=True):
     text: str
 
 
+class Reconfigure(msgspec.Struct, array_like=True, frozen=True):
+    """A live change of the formation, on ``command``: every process applies the scenario with
+    these overrides (the `--set` syntax, every live one since the start) from the first tick at
+    or after t_apply."""
+
+    v: int
+    seq: int              # the fleet's reconfigurations, from 1; a process applies only newer ones
+    t_apply: float        # s, simulated
+    t_wall: float         # s, UNIX time when sent
+    overrides: list[str]
+
+
+class FleetConfig(msgspec.Struct, array_like=True, frozen=True):
+    """The launcher's answer on ``config``: the latest reconfiguration it accepted (seq 0: none),
+    the run's own overrides, and its clock, so a commander and a late process agree with the fleet."""
+
+    v: int
+    seq: int
+    t_apply: float
+    epoch: float          # UNIX time of t = 0 (0: not started)
+    time_scale: float
+    base: list[str]       # `dgvf run --set ...`: every process runs with these
+    overrides: list[str]  # the latest reconfiguration's
+
+
 # Log-spaced histogram bins for latencies: 0.01 ms to 10 s, 10 bins per decade.
 LATENCY_EDGES_MS = tuple(0.01 * 10 ** (k / 10) for k in range(61))
 
@@ -302,6 +338,8 @@ _leader_decoder = msgspec.msgpack.Decoder(Leader)
 _robot_pose_decoder = msgspec.msgpack.Decoder(RobotPose)
 _command_decoder = msgspec.msgpack.Decoder(Command)
 _sensed_decoder = msgspec.msgpack.Decoder(Sensed)
+_reconfigure_decoder = msgspec.msgpack.Decoder(Reconfigure)
+_fleet_config_decoder = msgspec.msgpack.Decoder(FleetConfig)
 MAX_SENSED = 64          # robots a sensed message may list
 
 
@@ -374,7 +412,7 @@ class Validator:
             return self.reject("sender does not match key")
         if len(msg.x) != n or len(msg.w) != m or len(msg.dw) != m:
             return self.reject("wrong length")
-        if not (0 <= msg.inc < _U32 and msg.tick >= 0):
+        if not (0 <= msg.inc < _U32 and msg.tick >= 0 and msg.formation >= 0):
             return self.reject("bad counter")
         if not _finite(msg.t_sim, msg.t_wall, msg.theta, *msg.w, *msg.dw, *msg.x):
             return self.reject("not finite")
@@ -462,6 +500,38 @@ class Validator:
             return None
         if not _finite(msg.t_sim, msg.t_wall):
             return self.reject("not finite")
+        return msg
+
+    def _overrides(self, items: list[str]) -> bool:
+        return len(items) <= MAX_OVERRIDES and all(
+            0 < len(o) <= MAX_OVERRIDE_CHARS and "=" in o and o.isprintable() for o in items)
+
+    def reconfigure(self, payload: bytes) -> Reconfigure | None:
+        """A reconfiguration's form; whether the overrides make a scenario the fleet can run, and
+        whether it comes in time, is the receiver's (dgvf.runtime.reconfig)."""
+        msg = self._decode(_reconfigure_decoder, payload, MAX_RECONFIG_BYTES)
+        if msg is None:
+            return None
+        if msg.seq < 1:
+            return self.reject("bad counter")
+        if not _finite(msg.t_apply, msg.t_wall):
+            return self.reject("not finite")
+        if msg.t_apply < 0:
+            return self.reject("out of range")
+        if not self._overrides(msg.overrides):
+            return self.reject("malformed")
+        return msg
+
+    def fleet_config(self, payload: bytes) -> FleetConfig | None:
+        msg = self._decode(_fleet_config_decoder, payload, 2 * MAX_RECONFIG_BYTES)
+        if msg is None:
+            return None
+        if msg.seq < 0:
+            return self.reject("bad counter")
+        if not _finite(msg.t_apply, msg.epoch, msg.time_scale) or not msg.time_scale > 0:
+            return self.reject("not finite")
+        if not (self._overrides(msg.base) and self._overrides(msg.overrides)):
+            return self.reject("malformed")
         return msg
 
     def epoch(self, payload: bytes) -> float | None:

@@ -8,12 +8,13 @@ certificate the swarm's CA signed (mutual TLS), and then lets each identity do o
 | identity   | may put / declare                                  | may hear                          |
 |------------|----------------------------------------------------|-----------------------------------|
 | agent-i    | agent/i/** (coord, state, stats), alive/agent/i    | its in-neighbours' coord, the     |
-|            | robot/i/cmd; queries the epoch                     | target's pose and parameter,      |
+|            | robot/i/cmd; queries the epoch and config          | target's pose and parameter,      |
 |            |                                                    | robot/i/{pose,sensed}, command    |
 | target     | target/<name>/**, alive/target/<name>              | the epoch reply                   |
 | monitor    | nothing                                            | everything of the swarm           |
-| launcher   | the epoch reply, events                            | liveliness, the epoch query       |
-| commander  | command                                            |                                   |
+| launcher   | the epoch reply, events, the config reply          | liveliness, the epoch query,      |
+|            |                                                    | command, the config query         |
+| commander  | command; queries config                            | the config reply                  |
 | plant      | robot/*/pose, robot/*/sensed, alive/plant          | robot/*/cmd, the epoch reply      |
 
 Zenoh checks access control at the router, per message kind and direction: ``ingress`` is what
@@ -188,6 +189,9 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
     target = s.spec.target.name if s.spec.target is not None else None
     epoch_client = [_rule("{}-epoch-ask", "ingress", ["query"], [k.epoch]),
                     _rule("{}-epoch-answer", "egress", ["reply", "declare_queryable"], [k.epoch])]
+    # the latest reconfiguration, asked by an agent at its start and by the commander
+    config_client = [_rule("{}-config-ask", "ingress", ["query"], [k.config]),
+                     _rule("{}-config-answer", "egress", ["reply", "declare_queryable"], [k.config])]
     for i in range(s.count):
         me = agent_identity(i)
         hears = [k.coord(j) for j in s.graph.neighbours[i]] + [k.command]
@@ -195,7 +199,7 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
             hears += [k.pose(target), k.leader(target)]
         hears += [k.robot_pose(i), k.robot_sensed(i)]
         mine = [f"dgvf/{s.name}/agent/{i}/**", k.robot_cmd(i)]
-        own = [*epoch_client,
+        own = [*epoch_client, *config_client,
                _rule("{}-put", "ingress", ["put"], mine),
                _rule("{}-heard-by", "egress", ["declare_subscriber"], mine),
                _rule("{}-alive", "ingress", ["liveliness_token"], [k.alive("agent", i)]),
@@ -218,9 +222,15 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
           _rule("launcher-epoch", "ingress", ["declare_queryable", "reply"], [k.epoch]),
           _rule("launcher-epoch-asked", "egress", ["query"], [k.epoch]),
           _rule("launcher-events", "ingress", ["put"], [k.events]),
-          _rule("launcher-heard-by", "egress", ["declare_subscriber"], [k.events]))
+          _rule("launcher-heard-by", "egress", ["declare_subscriber"], [k.events]),
+          _rule("launcher-config", "ingress", ["declare_queryable", "reply"], [k.config]),
+          _rule("launcher-config-asked", "egress", ["query"], [k.config]),
+          _rule("launcher-listen", "ingress", ["declare_subscriber"], [k.command]),
+          _rule("launcher-hear", "egress", ["put"], [k.command]))
+    # the only identity that may change the fleet's formation (dgvf.runtime.command)
     grant("commander", _rule("commander-put", "ingress", ["put"], [k.command]),
-          _rule("commander-heard-by", "egress", ["declare_subscriber"], [k.command]))
+          _rule("commander-heard-by", "egress", ["declare_subscriber"], [k.command]),
+          *({**r, "id": r["id"].format("commander")} for r in config_client))
     grant("plant",
           *({**r, "id": r["id"].format("plant")} for r in epoch_client),
           _rule("plant-put", "ingress", ["put"], [f"dgvf/{s.name}/robot/*/pose",

@@ -1,0 +1,123 @@
+"""`dgvf command SCENARIO --set KEY=VALUE ...`: change a running fleet's formation.
+
+The commander checks the change before sending anything: the overrides must load (the same
+`--set` syntax and validation as a scenario) and change only the formation
+(dgvf.core.scenario.live); a change that cannot be applied live is refused, naming the key. It
+then asks the launcher (``config``) for the run's own overrides, the latest reconfiguration and
+the clock, checks again against those, and publishes a ``Reconfigure`` with the next sequence
+number, every live override so far, and t_apply = now + margin on the tick grid, so that every
+agent has it before its tick (dgvf.runtime.reconfig). It waits until the launcher has taken it.
+
+The launcher's side is ``ConfigStore``: it admits reconfigurations as the agents do and answers
+``config`` with the latest, for a commander and for processes that start later.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from dgvf.core.scenario.build import Scenario, ScenarioError, load
+from dgvf.core.scenario.live import check_live, merge
+from dgvf.runtime import protocol
+from dgvf.runtime.reconfig import Reconfigurations, fleet_config
+
+EXIT_REFUSED, EXIT_NO_FLEET = 2, 1
+
+
+class ConfigStore:
+    """The launcher's record of the fleet's latest reconfiguration, answered on ``config``."""
+
+    def __init__(self, scenario: str, s: Scenario, base: list[str], time_scale: float):
+        self.base, self.time_scale = list(base), time_scale
+        self.epoch = 0.0
+        self.reconfig = Reconfigurations(s, lambda extra: load(scenario, [*base, *extra]),
+                                         1.0 / s.spec.network.rate_hz)
+        self.period = self.reconfig.period
+        # what the queryable's callback (another thread) sends: replaced whole, never mutated
+        self.reply = self._encode()
+
+    def _encode(self) -> bytes:
+        r = self.reconfig
+        return protocol.encode(protocol.FleetConfig(protocol.VERSION, r.seq, r.t_apply, self.epoch,
+                                                    self.time_scale, self.base, r.overrides))
+
+    def started(self, epoch: float) -> None:
+        self.epoch = epoch
+        self.reply = self._encode()
+
+    def receive(self, payloads: list[bytes], t_sim: float) -> protocol.Reconfigure | None:
+        """Reconfigurations heard on ``command``; the admitted one is the latest from now on. A
+        little slack: this loop polls every 50 ms, the agents at their ticks."""
+        r = self.reconfig
+        msg = r.receive(payloads, int((t_sim - 2 * self.period - 0.1 * self.time_scale) // self.period))
+        if msg is None:
+            return None
+        r.due(max(k for k, _, _ in r.pending.values()))
+        self.reply = self._encode()
+        return msg
+
+
+def say(text: str) -> None:
+    print(f"dgvf command: {text}", file=sys.stderr, flush=True)
+
+
+def command(scenario: str, overrides: list[str], session_factory, margin: float = 1.0,
+            timeout: float = 10.0) -> int:
+    """Check, then send one reconfiguration; ``session_factory()`` opens the Zenoh session."""
+    try:  # before any network: the overrides must load and change only the formation
+        check_live(load(scenario), load(scenario, overrides))
+    except ScenarioError as e:
+        say(f"refused: {e}")
+        return EXIT_REFUSED
+    session = session_factory()
+    try:
+        s = load(scenario)
+        keys = protocol.Keys(s.name)
+        deadline = time.monotonic() + timeout
+        cfg = None
+        while cfg is None and time.monotonic() < deadline:
+            cfg = fleet_config(keys, session, timeout=1.0)
+        if cfg is None:
+            say(f"no launcher answered on {keys.config} within {timeout:g} s (is `dgvf run {scenario}` "
+                "running, and --connect its router?)")
+            return EXIT_NO_FLEET
+        if cfg.epoch <= 0:
+            say("the fleet has not started yet (no epoch): try again once it runs")
+            return EXIT_NO_FLEET
+        live = merge(cfg.overrides, overrides)
+        try:
+            check_live(load(scenario, [*cfg.base, *cfg.overrides]), load(scenario, [*cfg.base, *live]))
+        except ScenarioError as e:
+            say(f"refused with the run's own overrides ({' '.join(cfg.base) or 'none'}): {e}")
+            return EXIT_REFUSED
+        period = 1.0 / s.spec.network.rate_hz
+        now = (time.time() - cfg.epoch) * cfg.time_scale
+        t_apply = -(-(now + margin * cfg.time_scale) // period) * period   # onto the tick grid
+        msg = protocol.Reconfigure(protocol.VERSION, cfg.seq + 1, t_apply, time.time(), live)
+        payload = protocol.encode(msg)
+        if len(payload) > protocol.MAX_RECONFIG_BYTES or len(live) > protocol.MAX_OVERRIDES:
+            say(f"refused: {len(live)} live overrides ({len(payload)} bytes) are more than a reconfiguration "
+                f"carries ({protocol.MAX_OVERRIDES}, {protocol.MAX_RECONFIG_BYTES} bytes)")
+            return EXIT_REFUSED
+        import zenoh
+
+        pub = session.declare_publisher(keys.command, congestion_control=zenoh.CongestionControl.BLOCK,
+                                        reliability=zenoh.Reliability.RELIABLE)
+        pub.put(payload)
+        # taken when the launcher answers with it (it admits it as the agents do)
+        end = time.monotonic() + max(2.0, margin)
+        while time.monotonic() < end:
+            got = fleet_config(keys, session, timeout=0.5)
+            if got is not None and got.seq >= msg.seq:
+                break
+            time.sleep(0.1)
+        else:
+            say(f"sent reconfiguration {msg.seq}, but the launcher did not take it (see its log and the "
+                "agents': refused ones are counted by reason)")
+            return EXIT_NO_FLEET
+        print(f"reconfiguration {msg.seq} of {s.name}: applies at t = {t_apply:.3f} s "
+              f"({(t_apply - now) / cfg.time_scale:.2f} s from now): {' '.join(live)}", flush=True)
+        return 0
+    finally:
+        session.close()
