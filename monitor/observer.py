@@ -417,14 +417,17 @@ class Observer:
 
     def reconfiguration_report(self) -> list[dict]:
         """Each reconfiguration: when it applied, and when the fleet was within tolerance of the new
-        formation (up to the next one, or the end); time_to_formation_s is the difference."""
+        formation (up to the next one, the next fault's start, or the end); time_to_formation_s is
+        the difference."""
         tol = self.s.spec.tolerances
         exceeds = [p > tol.path or c > tol.coord for p, c in zip(self.path_max, self.coord_max, strict=True)]
         forms = self.formations[1:]
+        starts = [f.started_at if f.started_at is not None else f.planned[0] for f in self.faults.values()]
         out = []
         for j, f in enumerate(forms):
             applied = f.tick * self.period
-            until = forms[j + 1].tick * self.period if j + 1 < len(forms) else math.inf
+            until = min([forms[j + 1].tick * self.period] if j + 1 < len(forms) else [math.inf])
+            until = min([until, *(s for s in starts if s > applied)])
             back = metrics.back_within(self.times, exceeds, self.complete, applied, until)
             out.append({"seq": f.seq, "overrides": f.overrides, "what": f.what, "applied_at": round(applied, 3),
                         "back_within_tolerance_at": None if back is None else round(back, 3),

@@ -298,3 +298,114 @@ def test_dgvf_run_uses_an_existing_secured_router(tmp_path):
     assert proc.returncode == 0 and summary["status"] == "completed", proc.stderr
     assert "router" not in summary["processes"]["pids"] and summary["converged_at"] is not None
     assert processes_with(env) == []
+
+
+UNEVEN = "groups[0].w2_offset=[0.0, 0.8, 1.6, 3.4, 4.6]"   # was 2 pi i / 5: evenly spaced
+
+
+def send_command(endpoint: str, *extra: str) -> float:
+    """`dgvf command` with the uneven spacing; returns the t_apply it chose."""
+    from runtime_helpers import DGVF
+
+    out = subprocess.run([*DGVF, "command", CIRCLE, "--connect", endpoint, "--set", UNEVEN, *extra],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "reconfiguration 1 " in out.stdout, out.stdout + out.stderr
+    return float(out.stdout.split("applies at t = ")[1].split()[0])
+
+
+def test_a_live_reconfiguration_reaches_the_new_formation_and_a_restarted_agent_learns_it(tmp_path):
+    """paper-experiment-circle from 5 evenly spaced robots to uneven spacing at t ~ 10 s, with
+    `dgvf command`: every agent switches at the same tick, the fleet is within tolerance of the
+    new offsets a few seconds later, and robot 2, killed at 20 s and started again at 22 s,
+    learns the new formation from the launcher (else the fleet would settle between the two)."""
+    import numpy as np
+
+    env = run_env()
+    kill = "faults.schedule=[{kind='kill', at=20.0, duration=2.0, robots=[2]}]"
+    run = LiveRun([CIRCLE, "--duration", "36", "--set", kill], tmp_path, env)
+    try:
+        endpoint = run.endpoint()
+        session = open_session("client", [endpoint])
+        try:
+            epoch = ask_epoch(session, CIRCLE)
+        finally:
+            session.close()
+        wait_sim(epoch, 10.0)
+        t_apply = send_command(endpoint)
+        code, summary, stdout = run.wait(180)
+    finally:
+        run.stop()
+    assert code == 0 and summary["status"] == "completed", (tmp_path / "launcher.err").read_text()
+    [rc] = summary["reconfigurations"]
+    print(f"time to the new formation: {rc['time_to_formation_s']} s (applied at {rc['applied_at']} s)")
+    assert rc["seq"] == 1 and rc["overrides"] == [UNEVEN] and rc["robots_not_switched"] == []
+    assert abs(rc["applied_at"] - t_apply) < 1e-3 and 10.0 < t_apply < 12.5
+    assert rc["time_to_formation_s"] is not None and rc["time_to_formation_s"] < 8.0, rc
+    assert "reconfiguration 1 " in stdout
+    logs = {i: (tmp_path / "logs" / f"agent-{i}.log").read_text() for i in range(5)}
+    tick = round(t_apply * 30)
+    for i, log in logs.items():   # one tick for every robot
+        assert f"reconfiguration 1 applied at t = {t_apply:.3f} s (tick {tick})" in log, log
+    assert logs[2].count("running as pid") == 2 and logs[2].count("reconfiguration 1 applied") == 2
+    # errors against the offsets in force: the old ones before the switch, the new ones after
+    tol = summary["tolerances"]
+    t, path, coord = errors_from_recording(tmp_path / "recording.rrd")
+    ok = (path <= tol["path"]) & (coord <= tol["coord"])
+    assert ok[(t >= 7.0) & (t < t_apply)].all()                         # converged, evenly spaced
+    assert coord[(t >= t_apply) & (t < t_apply + 0.5)].min() > 0.1       # the references changed at once
+    assert ok[(t >= rc["back_within_tolerance_at"]) & (t < 20.0)].all()  # the new formation, held
+    [fault] = summary["faults"]
+    assert fault["recovery_s"] is not None, fault                       # the restarted robot in it too
+    assert ok[t >= fault["back_within_tolerance_at"]].all() and np.isfinite(coord[-1])
+    assert processes_with(env) == []
+
+
+def test_only_the_commander_may_reconfigure_a_closed_fleet(tmp_path):
+    """--secure: a valid reconfiguration put by agent 3's or the monitor's identity is dropped by
+    the router (no process hears it); the commander's is applied."""
+    import zenoh
+
+    from dgvf.runtime import protocol as P
+    from dgvf.runtime import security
+
+    env = run_env()
+    run = LiveRun([CIRCLE, "--secure", "--duration", "22"], tmp_path, env)
+    creds = tmp_path / "credentials"
+    forged = "groups[0].w2_offset=[0.0, 0.3, 0.6, 0.9, 1.2]"
+    try:
+        endpoint = run.endpoint()
+
+        def client(identity: str):
+            c = zenoh.Config()
+            c.insert_json5("mode", '"client"')
+            c.insert_json5("scouting/multicast/enabled", "false")
+            c.insert_json5("connect/endpoints", json.dumps([endpoint]))
+            c.insert_json5("transport/link/tls", json.dumps(security.Credentials(creds, identity).client_tls()))
+            return zenoh.open(c)
+
+        as3, as_monitor = client("agent-3"), client("monitor")
+        try:
+            epoch = ask_epoch(as3, CIRCLE)
+            wait_sim(epoch, 6.0)
+            for session in (as3, as_monitor):
+                msg = P.Reconfigure(P.VERSION, 1, (time.time() - epoch) + 1.0, time.time(), [forged])
+                session.put(P.Keys(CIRCLE).command, P.encode(msg))
+                session.declare_publisher(P.Keys(CIRCLE).command).put(P.encode(msg))
+        finally:
+            as3.close()
+            as_monitor.close()
+        wait_sim(epoch, 9.0)
+        # the commander's is the fleet's first: the launcher never heard the forged ones
+        t_apply = send_command(endpoint, "--credentials", str(creds))
+        code, summary, _ = run.wait(180)
+    finally:
+        run.stop()
+    assert code == 0 and summary["status"] == "completed", (tmp_path / "launcher.err").read_text()
+    [rc] = summary["reconfigurations"]
+    assert rc["overrides"] == [UNEVEN] and abs(rc["applied_at"] - t_apply) < 1e-3
+    assert rc["robots_not_switched"] == [] and rc["time_to_formation_s"] is not None, rc
+    for i in range(5):
+        log = (tmp_path / "logs" / f"agent-{i}.log").read_text()
+        assert log.count("admitted") == 1 and "refused a reconfiguration" not in log, log
+    assert not {"replayed", "too late", "invalid reconfiguration"} & set(summary["messages"]["rejected_by_reason"])
+    assert processes_with(env) == []

@@ -38,6 +38,7 @@ def test_access_control_denies_by_default_and_lets_each_identity_do_only_its_job
     acl = security.access_control(s)
     assert acl["enabled"] and acl["default_permission"] == "deny"
     rules = {r["id"]: r for r in acl["rules"]}
+    assert len(rules) == len(acl["rules"])  # zenoh refuses the whole ACL over one repeated id
     policy = {p["subjects"][0]: [rules[r] for r in p["rules"]] for p in acl["policies"]}
 
     def allowed(identity, flow, message):

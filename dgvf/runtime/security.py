@@ -225,8 +225,8 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
           _rule("launcher-heard-by", "egress", ["declare_subscriber"], [k.events]),
           _rule("launcher-config", "ingress", ["declare_queryable", "reply"], [k.config]),
           _rule("launcher-config-asked", "egress", ["query"], [k.config]),
-          _rule("launcher-listen", "ingress", ["declare_subscriber"], [k.command]),
-          _rule("launcher-hear", "egress", ["put"], [k.command]))
+          _rule("launcher-commands", "ingress", ["declare_subscriber"], [k.command]),
+          _rule("launcher-commands-heard", "egress", ["put"], [k.command]))
     # the only identity that may change the fleet's formation (dgvf.runtime.command)
     grant("commander", _rule("commander-put", "ingress", ["put"], [k.command]),
           _rule("commander-heard-by", "egress", ["declare_subscriber"], [k.command]),
