@@ -165,12 +165,13 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
         version, sender, incarnation, seq, t_sim, t_wall, w = fields
         assert [type(c) for c in w] == [float, float]  # (w1, w2) and nothing else
         assert key == f"dgvf/{s.name}/agent/{sender}/coord" and version == 2 and seq >= 0
-    # What each agent listens to: its graph neighbours' coordination keys and the target's pose.
+    # What each agent listens to: its graph neighbours' coordination keys, the target's pose, and
+    # the commander's reconfigurations (dgvf command; none from agents).
     for i in range(5):
         line = next(x for x in (tmp_path / f"agent-{i}.log").read_text().splitlines() if "subscribes to:" in x)
         keys = line.split("subscribes to:")[1].split()
         expected = [f"dgvf/{s.name}/agent/{j}/coord" for j in s.graph.neighbours[i]]
-        assert keys == expected + [f"dgvf/{s.name}/target/target/pose"]
+        assert keys == expected + [f"dgvf/{s.name}/target/target/pose", f"dgvf/{s.name}/command"]
 
 
 def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(tmp_path):
