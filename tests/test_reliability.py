@@ -344,7 +344,7 @@ def test_a_live_reconfiguration_reaches_the_new_formation_and_a_restarted_agent_
     assert "reconfiguration 1 " in stdout
     logs = {i: (tmp_path / "logs" / f"agent-{i}.log").read_text() for i in range(5)}
     tick = round(t_apply * 30)
-    for i, log in logs.items():   # one tick for every robot
+    for log in logs.values():   # one tick for every robot
         assert f"reconfiguration 1 applied at t = {t_apply:.3f} s (tick {tick})" in log, log
     assert logs[2].count("running as pid") == 2 and logs[2].count("reconfiguration 1 applied") == 2
     # errors against the offsets in force: the old ones before the switch, the new ones after

@@ -171,7 +171,7 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
         line = next(x for x in (tmp_path / f"agent-{i}.log").read_text().splitlines() if "subscribes to:" in x)
         keys = line.split("subscribes to:")[1].split()
         expected = [f"dgvf/{s.name}/agent/{j}/coord" for j in s.graph.neighbours[i]]
-        assert keys == expected + [f"dgvf/{s.name}/target/target/pose", f"dgvf/{s.name}/command"]
+        assert keys == [*expected, f"dgvf/{s.name}/target/target/pose", f"dgvf/{s.name}/command"]
 
 
 def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(tmp_path):

@@ -81,7 +81,7 @@ class Reconfigurations:
             check_live(self.base, new)
         except ScenarioError as e:
             return self._refuse("invalid reconfiguration", f"reconfiguration {msg.seq}: {e}")
-        except Exception as e:  # noqa: BLE001 (no message may end a process)
+        except Exception as e:  # no message may end a process
             return self._refuse("invalid reconfiguration", f"reconfiguration {msg.seq}: {type(e).__name__}: {e}")
         self.pending[msg.seq] = (k, msg, new)
         while len(self.pending) > PENDING:
