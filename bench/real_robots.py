@@ -26,8 +26,9 @@ from dgvf.runtime.harness import LiveRun
 
 LATENCY = ["--plant", "external", "--set", "plant.latency_ms=30"]
 # 5 mm of pose noise: the measured path error cannot stay below the scenarios' 5 mm tolerance
-# (about 2.5 sigma at the worst of five robots), so these rows count convergence at 20 mm.
-NOISY = [*LATENCY, "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.02"]
+# (the worst of five robots over every sample reaches 4 sigma), so these rows count convergence at
+# 30 mm (6 sigma).
+NOISY = [*LATENCY, "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03"]
 FORMATION_DISTANCE = 0.5   # m, paper-formation: below the closest final spacing of its letters (0.79 m)
 
 CASES = {}

@@ -29,11 +29,11 @@ def free_port() -> int:
 def test_the_experiment_converges_with_an_external_plant(tmp_path):
     """paper-experiment-circle with `dgvf plant` as the robots: 30 ms actuation latency, 5 mm pose
     noise, the CBF filter on; the fleet converges and no two robots come closer than the distance.
-    The path error is measured on the noisy poses, so it is judged at 20 mm (about 2.5 sigma at
-    the worst of five robots; the scenario's 5 mm is below that noise floor)."""
+    The path error is measured on the noisy poses, so it is judged at 30 mm (6 sigma: the worst of
+    five robots over every sample of the run; the scenario's 5 mm is below that noise floor)."""
     env = run_env()
     run = LiveRun([CIRCLE, "--plant", "external", "--duration", "30", "--set", "plant.latency_ms=30",
-                   "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.02",
+                   "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03",
                    "--set", "safety.distance=0.1"], tmp_path, env)
     try:
         code, summary, _ = run.wait(180)
