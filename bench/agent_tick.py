@@ -16,9 +16,10 @@ import statistics
 import time
 from pathlib import Path
 
-from dgvf.runtime import protocol as P
 from dgvf.agent.main import Agent
+
 from dgvf.core.scenario.build import load
+from dgvf.runtime import protocol as P
 
 
 def main() -> None:

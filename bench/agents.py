@@ -10,7 +10,7 @@ For each fleet size N and rate, alternately (``--rounds`` times; medians are rep
 and finally paper-formation's 82 agents (a circulant graph, four neighbours each) at 25 Hz.
 
 Measured over a steady window after a warm-up: the machine's busy fraction from /proc/stat
-deltas without steal time (notes/measuring.md); the agents' CPU per tick from the scheduler's
+deltas without steal time (docs/performance.md says why both are read); the agents' CPU per tick from the scheduler's
 own runtime of every thread (/proc/PID/task/*/schedstat); ticks on time (started within half a
 period of their deadline); the information age of neighbour values (p50, p99); memory per agent
 (RSS and PSS).

@@ -4,7 +4,7 @@
 
 The viewer needs a Vulkan adapter; without a GPU, Mesa's software one (lavapipe) works: Debian's
 mesa-vulkan-drivers and libvulkan1 are fetched with `apt-get download` and unpacked into a cache
-folder (no root, nothing installed), and the viewer is pointed at them (notes/rerun.md).
+folder (no root, nothing installed), and the viewer is pointed at them.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Properties of the field for m behaviours (DESIGN.md sections 1 and 9), on both backends."""
+"""Properties of the field for m behaviours (docs/scenarios.md, "The model in one paragraph"), on both backends."""
 
 import math
 

@@ -5,6 +5,7 @@ import textwrap
 import pytest
 
 from dgvf.core.scenario.build import ScenarioError, builtin_names, load
+from dgvf.core.sim import simulate
 
 GOOD = textwrap.dedent("""
     name = "t"
@@ -219,7 +220,7 @@ def test_the_papers_offsets():
     assert c.w2_ref[26] == pytest.approx(26 * 6 * 3.141592653589793 / 27)
 
 
-def test_the_documented_example_is_a_valid_scenario(tmp_path):
+def test_the_documented_example_is_a_valid_scenario_that_converges(tmp_path):
     from pathlib import Path
 
     doc = (Path(__file__).parent.parent / "docs" / "scenarios.md").read_text()
@@ -227,6 +228,8 @@ def test_the_documented_example_is_a_valid_scenario(tmp_path):
     s = load(write(tmp_path, example, "example.toml"))
     assert s.name == "three-petals" and s.count == 6 and s.tracks_target
     assert s.spec.faults.links[0].from_ == [1, 5]
+    summary = simulate(s).summary()  # and it converges within its own duration
+    assert summary["converged_at"] is not None and summary["converged_at"] < s.spec.duration - 10.0, summary
 
 
 def test_behaviours_resolve_per_group_with_fleet_wide_defaults(tmp_path):

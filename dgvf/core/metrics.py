@@ -1,4 +1,4 @@
-"""Errors a run is judged by, and the summary JSON every mode writes (DESIGN.md section 7).
+"""Errors a run is judged by, and the summary JSON every mode writes (docs/scenarios.md, "The summary").
 
 - path error of robot i: |phi_i| = |x_i - f(w1_i) - g(w2_i)|, with f the true target position
   when the robots track a target (an observer's view, not the robot's estimate);

@@ -1,4 +1,4 @@
-"""Receive-side link impairments with tc netem's semantics (docs/faults.md, notes/faults.md).
+"""Receive-side link impairments with tc netem's semantics (docs/faults.md).
 
 Each directed link (sender -> receiver) gets its own :class:`LinkImpairment`, seeded from
 (faults.seed, receiver, sender), so a run repeats and every link is impaired on its own.

@@ -45,7 +45,7 @@ def new_incarnation() -> int:
 
 @dataclass(frozen=True)
 class Keys:
-    """Key expressions of one swarm (DESIGN.md section 4)."""
+    """Key expressions of one swarm (docs/runtime.md, "Messages")."""
 
     swarm: str
 

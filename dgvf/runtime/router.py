@@ -1,6 +1,6 @@
 """`dgvf router`: an embedded Zenoh router (a Python session in router mode).
 
-Every process of a run is a client of it (notes/zenoh.md: 80 clients at 50 Hz were delivered in
+Every process of a run is a client of it (80 clients at 50 Hz were delivered in
 full on 2 cores, where an 80-peer mesh collapsed). zenohd can replace it:
 ``zenohd -l tcp/0.0.0.0:7447 --no-multicast-scouting`` (deploy/ has configurations).
 """
