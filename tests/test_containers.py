@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import signal
 import subprocess
@@ -109,6 +110,49 @@ def test_two_sites_link_their_routers_and_each_robot_uses_its_own_sites_router(t
         assert agent["command"][agent["command"].index("--connect") + 1] == f"tcp/router-{site}:7447"
     for role in ("barrier", "target", "monitor"):
         assert svc[role]["networks"] == ["site-a"]
+
+
+def test_secure_every_service_mounts_only_its_own_key_and_every_endpoint_is_tls(tmp_path):
+    from cryptography import x509
+
+    plan, path = generate(tmp_path, "paper-experiment-circle", sites=2, secure=True)
+    svc = compose.services(plan)
+    creds = path.parent / "credentials"
+    identity = {"barrier": "launcher", "target": "target", "monitor": "monitor", "router-a": "router-a",
+                "router-b": "router-b", **{f"agent-{i}": f"agent-{i}" for i in range(5)}}
+    assert set(svc) == set(identity)
+    for name, me in identity.items():
+        mounted = {v.split(":")[1]: v for v in svc[name].get("volumes", []) if ":/creds/" in v}
+        own = {"/creds/ca.crt", f"/creds/{me}.crt", f"/creds/{me}.key"}
+        if name.startswith("router-"):
+            own.add(f"/creds/{name}.json5")
+            assert svc[name]["command"] == ["-c", f"/creds/{name}.json5"]
+        else:
+            cmd = svc[name]["command"]
+            assert cmd[cmd.index("--credentials") + 1] == "/creds"
+            assert cmd[cmd.index("--connect") + 1].startswith("tls/router-")
+        assert set(mounted) == own, name  # per file, read-only: never the folder, never another's key
+        for v in mounted.values():
+            host, _, mode = v.split(":")
+            assert mode == "ro" and host.startswith("./credentials/") and (path.parent / host).is_file()
+    for key in creds.glob("*.key"):
+        assert key.stat().st_mode & 0o777 == 0o600 and key.stat().st_uid == os.getuid()  # the monitor's user
+    for site, connect in (("a", []), ("b", ["tls/router-a:7447"])):
+        cfg = json.loads((creds / f"router-{site}.json5").read_text())
+        assert cfg["listen"]["endpoints"] == ["tls/0.0.0.0:7447"] and cfg["connect"]["endpoints"] == connect
+        assert cfg["transport"]["link"]["protocols"] == ["tls"]
+        assert {v for k, v in cfg["transport"]["link"]["tls"].items() if k != "enable_mtls"} == \
+            {"/creds/ca.crt", f"/creds/router-{site}.crt", f"/creds/router-{site}.key"}  # the container's paths
+        acl = cfg["access_control"]
+        assert acl["default_permission"] == "deny"
+        assert {"router-a", "router-b"} <= {s["id"] for s in acl["subjects"]}  # they relay for each other
+        cert = x509.load_pem_x509_certificate((creds / f"router-{site}.crt").read_bytes())
+        sans = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+        assert sans.get_values_for_type(x509.DNSName) == [f"router-{site}"]  # the name clients dial
+    assert "# A closed network: each service mounts the CA and its own key from ./credentials/." in path.read_text()
+    ok = subprocess.run(["docker-compose", "-f", str(path), "config", "-q"], capture_output=True, text=True) \
+        if _which("docker-compose") else None
+    assert ok is None or ok.returncode == 0, ok.stderr
 
 
 def test_sites_split_in_near_equal_parts_or_by_explicit_lists():
@@ -430,6 +474,92 @@ def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(two_si
 @COLD
 def test_a_container_run_leaves_nothing_behind(two_site_run):
     _, _, _, left, procs = two_site_run
+    assert left == [] and procs == []
+
+
+# A stranger on a site's network: the router is reachable, but neither plain TCP nor TLS without
+# a certificate of the swarm's CA gets a Zenoh session (mutual TLS), so it can publish nothing.
+# The commander's key does get one (the control), yet may not put on an agent's key.
+STRANGER = """import json, socket, zenoh
+socket.create_connection(("router-a", 7447), timeout=5).close()
+print("reachable")
+ca = {"root_ca_certificate": "/creds/ca.crt"}
+commander = {**ca, "enable_mtls": True, "connect_private_key": "/creds/commander.key",
+             "connect_certificate": "/creds/commander.crt"}
+for endpoint, tls in (("tcp/router-a:7447", None), ("tls/router-a:7447", ca), ("tls/router-a:7447", commander)):
+    c = zenoh.Config()
+    c.insert_json5("mode", '"client"')
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    if tls:
+        c.insert_json5("transport/link/tls", json.dumps(tls))
+    try:
+        s = zenoh.open(c)
+    except zenoh.ZError:
+        print(endpoint, "refused")
+    else:
+        for _ in range(10):
+            s.put("dgvf/paper-experiment-circle/agent/0/coord", b"junk")
+        print(endpoint, "connected")
+        s.close()
+"""
+
+
+@pytest.fixture(scope="module")
+def secure_run(images, tmp_path_factory):
+    """paper-experiment-circle, --secure over two sites (the routers relay through each other's
+    access control), 30 s; while it runs, a container of no service tries site a's router (STRANGER)."""
+    tmp = tmp_path_factory.mktemp("secure")
+    out = tmp / "out"
+    env = run_env()
+    up = subprocess.Popen([*DGVF, "up", "paper-experiment-circle", "--secure", "--sites", "2", "--duration", "30",
+                           "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err: list[str] = []
+    reader = threading.Thread(target=lambda: err.extend(up.stderr), daemon=True)
+    reader.start()
+    label = f"dgvf.test={uuid.uuid4().hex[:8]}"
+    stranger, stdout = None, ""
+    try:
+        assert wait_until(lambda: any("agents up" in line for line in err), 180), "".join(err)
+        project = _project("".join(err))
+        creds = next(tmp.glob("out.partial-*/credentials"))
+        mounts = [x for f in ("ca.crt", "commander.crt", "commander.key") for x in ("-v", f"{creds / f}:/creds/{f}:ro")]
+        stranger = dk.command(["docker", "run", "--rm", "--label", label, "--network", f"{project}_site-a",
+                               *mounts, "--entrypoint", "python", images.robot, "-c", STRANGER],
+                              check=False, timeout=60)
+        up.wait(300)
+        stdout = up.stdout.read()  # a few lines, the summary: they fit in the pipe meanwhile
+    finally:
+        if up.poll() is None:
+            up.send_signal(signal.SIGINT)  # dgvf up removes its containers on an interrupt
+            up.wait(120)
+        for cid in dk.ids("ps", {"dgvf.test": label.split("=")[1]}):
+            dk.docker("rm", "-f", cid, check=False)
+        up.stdout.close()
+    reader.join(10)
+    stderr = "".join(err)
+    print(stdout, stderr[-4000:])
+    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
+    left = _left(_project(stderr)) + dk.ids("ps", {"dgvf.test": label.split("=")[1]})
+    return up.returncode, stderr, summary, stranger, left, processes_with(env)
+
+
+@pytest.mark.slow
+@COLD
+def test_a_closed_network_in_containers_converges_and_refuses_a_stranger(secure_run):
+    code, stderr, summary, stranger, _, _ = secure_run
+    assert code == 0, stderr[-3000:]
+    assert summary["converged_at"] is not None, summary
+    assert summary["containers"]["sites"] == {"a": [0, 1, 2], "b": [3, 4]}
+    assert summary["containers"]["exited_early"] == [] and summary["agents"]["reporting"] == 5
+    assert stranger.stdout.split("\n")[:4] == ["reachable", "tcp/router-a:7447 refused", "tls/router-a:7447 refused",
+                                                "tls/router-a:7447 connected"], (stranger.stdout, stranger.stderr)
+    assert summary["messages"]["rejected"] == 0  # the commander's junk on agent 0's key never reached anyone
+
+
+@COLD
+def test_a_closed_network_in_containers_leaves_nothing_behind(secure_run):
+    *_, left, procs = secure_run
     assert left == [] and procs == []
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 START_DELAY = 0.5  # s from "everyone is up" to t = 0, as in `dgvf run`
 
@@ -20,16 +21,19 @@ def say(text: str) -> None:
     print(f"barrier: {text}", file=sys.stderr, flush=True)
 
 
-def run(swarm: str, agents: int, target: bool, connect: list[str]) -> int:
+def run(swarm: str, agents: int, target: bool, connect: list[str], credentials: str | None = None) -> int:
     import zenoh
     from zenoh.handlers import FifoChannel
 
     from dgvf.runtime import protocol
     from dgvf.runtime.net import Stop, open_session
+    from dgvf.runtime.security import Credentials
 
     keys = protocol.Keys(swarm)
     stop = Stop()
-    session = open_session("client", connect, stop=stop)
+    # in a closed network only the launcher's identity may answer the start signal
+    creds = Credentials(Path(credentials), "launcher") if credentials else None
+    session = open_session("client", connect, stop=stop, credentials=creds)
     epoch: list[float] = []
     try:
         def on_query(query):
@@ -74,8 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--agents", type=int, required=True, help="how many agents to wait for")
     p.add_argument("--target", action="store_true", help="wait for the target too")
     p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT")
+    p.add_argument("--credentials", metavar="DIR", help="present the launcher's certificate from DIR (mutual TLS)")
     args = p.parse_args(argv)
-    return run(args.swarm, args.agents, args.target, args.connect)
+    return run(args.swarm, args.agents, args.target, args.connect, args.credentials)
 
 
 if __name__ == "__main__":

@@ -33,7 +33,8 @@ def cmd_up(args) -> int:
     opts = Options(scenario=args.scenario, overrides=args.overrides, sites=args.sites,
                    site_lists=dict(args.site or []), duration=args.duration, time_scale=args.time_scale,
                    out=args.out, base_image=args.base_image, start_timeout=args.start_timeout,
-                   write_compose=args.write_compose, build_only=args.build_only)
+                   write_compose=args.write_compose, build_only=args.build_only,
+                   secure=args.secure)
     if opts.site_lists and opts.sites != 1:
         raise SystemExit("error: give either --sites N or --site NAME=IDS")
     try:
@@ -63,6 +64,9 @@ def add_command(sub) -> None:
                    help="seconds to wait for every agent to come up (default 60 + 1 per robot)")
     p.add_argument("--write-compose", metavar="FILE", help="only write the compose file (and what it mounts)")
     p.add_argument("--build-only", action="store_true", help="only build (or find) the images")
+    p.add_argument("--secure", action="store_true",
+                   help="a closed network: credentials in OUT/credentials, mutual TLS, access control per "
+                   "identity, each container mounting only its own key")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (as for `dgvf sim`)")
     p.set_defaults(func=cmd_up)

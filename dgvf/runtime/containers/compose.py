@@ -6,6 +6,11 @@ network, ``wan`` (the inter-site link). Every process is a client of its own sit
 multicast scouting off, endpoints explicit. Site a also holds the barrier (the shared epoch),
 the target and the monitor. The same layout runs across machines: a router per host or site,
 each connecting to site a's, every process ``--connect``-ing to its local router.
+
+With ``secure``, the network is closed (dgvf.runtime.security): every service mounts the CA's
+certificate and only its own identity's certificate and key from ``credentials/`` beside the
+compose file, each router its own configuration (mutual TLS only, access control per identity),
+and every endpoint is ``tls/``.
 """
 
 from __future__ import annotations
@@ -13,9 +18,12 @@ from __future__ import annotations
 import json
 import string
 from dataclasses import dataclass
+from pathlib import Path
 
 ROUTER_PORT = 7447
 WAN = "wan"
+CREDENTIALS = "credentials"   # the folder beside the compose file that `dgvf up --secure` fills
+CREDS_MOUNT = "/creds"        # where a container finds its own key files
 
 
 @dataclass(frozen=True)
@@ -30,10 +38,6 @@ class Site:
     @property
     def network(self) -> str:
         return f"site-{self.name}"
-
-    @property
-    def endpoint(self) -> str:
-        return f"tcp/{self.router}:{ROUTER_PORT}"
 
 
 class SiteError(ValueError):
@@ -87,6 +91,10 @@ class Plan:
     overrides: tuple[str, ...] = ()
     time_scale: float = 1.0
     mounts: tuple[str, ...] = ()     # volumes of every service that reads the scenario
+    secure: bool = False             # mutual TLS and access control, a key per container
+
+    def endpoint(self, site: Site) -> str:
+        return f"{'tls' if self.secure else 'tcp'}/{site.router}:{ROUTER_PORT}"
 
     def site_of(self, robot: int) -> Site:
         return next(s for s in self.sites if robot in s.robots)
@@ -98,6 +106,15 @@ class Plan:
 
 def _dollar(arg: str) -> str:
     return arg.replace("$", "$$")  # compose would substitute variables in commands
+
+
+def key_files(identity: str) -> list[str]:
+    """The files a container of this identity mounts: never another identity's key."""
+    return ["ca.crt", f"{identity}.crt", f"{identity}.key"]
+
+
+def _mounts(files: list[str]) -> list[str]:
+    return [f"./{CREDENTIALS}/{f}:{CREDS_MOUNT}/{f}:ro" for f in files]  # per file, not the folder
 
 
 def services(plan: Plan) -> dict:
@@ -118,34 +135,63 @@ def services(plan: Plan) -> dict:
         svc.update(extra)
         return svc
 
+    def secured(svc: dict, identity: str) -> dict:
+        if plan.secure:
+            svc["command"] = [*svc["command"], "--credentials", CREDS_MOUNT]
+            svc["volumes"] = [*svc.get("volumes", []), *_mounts(key_files(identity))]
+        return svc
+
     robot_image = "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"
     out: dict = {}
     for site in plan.sites:
-        cmd = ["--listen", f"tcp/0.0.0.0:{ROUTER_PORT}", "--no-multicast-scouting",
-               "--cfg=scouting/gossip/enabled:false"]
-        if site is not home:
-            cmd += ["--connect", home.endpoint]
+        if plan.secure:  # listen, connect, TLS and access control are all in its configuration
+            cmd = ["-c", f"{CREDS_MOUNT}/{site.router}.json5"]
+        else:
+            cmd = ["--listen", f"tcp/0.0.0.0:{ROUTER_PORT}", "--no-multicast-scouting",
+                   "--cfg=scouting/gossip/enabled:false"]
+            if site is not home:
+                cmd += ["--connect", plan.endpoint(home)]
         out[site.router] = {"image": "${DGVF_ROUTER_IMAGE:-dgvf-zenohd:latest}", "command": cmd,
                             "networks": [site.network, *([WAN] if multi else [])]}
-    out["barrier"] = {"image": robot_image,
-                      "entrypoint": ["python", "-m", "dgvf.runtime.containers.barrier"],
-                      "command": ["--swarm", plan.name, "--agents", str(plan.robots),
-                                  *(["--target"] if plan.target else []), "--connect", home.endpoint],
-                      "networks": [home.network], "depends_on": [home.router]}
+        if plan.secure:
+            out[site.router]["volumes"] = _mounts([*key_files(site.router), f"{site.router}.json5"])
+    # the barrier answers the start signal, which only the launcher's identity may
+    out["barrier"] = secured({"image": robot_image,
+                              "entrypoint": ["python", "-m", "dgvf.runtime.containers.barrier"],
+                              "command": ["--swarm", plan.name, "--agents", str(plan.robots),
+                                          *(["--target"] if plan.target else []), "--connect", plan.endpoint(home)],
+                              "networks": [home.network], "depends_on": [home.router]}, "launcher")
     if plan.target:
-        out["target"] = dgvf(robot_image, home, ["target", *common, "--connect", home.endpoint])
+        out["target"] = secured(dgvf(robot_image, home, ["target", *common, "--connect", plan.endpoint(home)]),
+                                "target")
     monitor = dgvf("${DGVF_MONITOR_IMAGE:-dgvf-monitor:latest}", home,
-                   ["monitor", *common, "--connect", home.endpoint, "--until", f"{plan.duration:g}",
+                   ["monitor", *common, "--connect", plan.endpoint(home), "--until", f"{plan.duration:g}",
                     "--record", "/out/recording.rrd", "--summary", "/out/summary.json"])
     monitor["volumes"] = [*monitor.get("volumes", []), "${DGVF_OUT:-./out}:/out"]
-    monitor["user"] = "${DGVF_USER:-0:0}"  # its files in $DGVF_OUT belong to who runs dgvf up
-    out["monitor"] = monitor
+    # its files in $DGVF_OUT belong to who runs dgvf up, as do the keys (0600) it reads
+    monitor["user"] = "${DGVF_USER:-0:0}"
+    out["monitor"] = secured(monitor, "monitor")
     for i in range(plan.robots):
         site = plan.site_of(i)
-        svc = dgvf(robot_image, site, ["agent", *common, "--connect", site.endpoint, "--id", str(i)])
+        svc = dgvf(robot_image, site, ["agent", *common, "--connect", plan.endpoint(site), "--id", str(i)])
         svc["depends_on"] = [site.router, "monitor"]
-        out[f"agent-{i}"] = svc
+        out[f"agent-{i}"] = secured(svc, f"agent-{i}")
     return out
+
+
+def issue_credentials(plan: Plan, scenario, directory: Path) -> None:
+    """The CA, a certificate per identity and per site router (its service name as the name
+    clients dial), and each router's configuration with the paths its container sees."""
+    from dgvf.runtime import security
+
+    routers = [s.router for s in plan.sites]
+    names = [i for i in security.identities(scenario) if i != "router"] + routers
+    security.issue(directory, names, {r: [r] for r in routers})
+    for site in plan.sites:
+        connect = [] if site is plan.home else [plan.endpoint(plan.home)]
+        cfg = security.router_config(scenario, security.Credentials(Path(CREDS_MOUNT), site.router),
+                                     [f"tls/0.0.0.0:{ROUTER_PORT}"], connect, routers)
+        (directory / f"{site.router}.json5").write_text(json.dumps(cfg, indent=2) + "\n")
 
 
 def document(plan: Plan) -> dict:
@@ -177,4 +223,6 @@ def render(plan: Plan, origin: str) -> str:
             "#   docker-compose -f FILE up --exit-code-from monitor; docker-compose -f FILE down",
             "# The monitor writes its summary and recording into $DGVF_OUT (default ./out).",
             f"# Sites: {'; '.join(f'{s.name}: robots ' + ','.join(map(str, s.robots)) for s in plan.sites)}."]
+    if plan.secure:
+        head.append(f"# A closed network: each service mounts the CA and its own key from ./{CREDENTIALS}/.")
     return "\n".join(head + _yaml(document(plan), 0)) + "\n"

@@ -50,6 +50,7 @@ class Options:
     start_timeout: float | None = None
     write_compose: str | None = None
     build_only: bool = False
+    secure: bool = False
 
     def all_overrides(self) -> list[str]:
         extra = [] if self.duration is None else [f"duration={float(self.duration)}"]
@@ -69,7 +70,8 @@ def plan_for(prepared: Prepared, opts: Options, cache: Path) -> cp.Plan:
     return cp.Plan(name=s.name, scenario=prepared.container_file, robots=s.count,
                    target=s.spec.target is not None, duration=s.spec.duration,
                    sites=cp.split(s.count, opts.sites, opts.site_lists),
-                   overrides=tuple(opts.all_overrides()), time_scale=opts.time_scale, mounts=tuple(mounts))
+                   overrides=tuple(opts.all_overrides()), time_scale=opts.time_scale, mounts=tuple(mounts),
+                   secure=opts.secure)
 
 
 def write(plan: cp.Plan, prepared: Prepared, cache: Path, folder: Path, file_name: str, origin: str) -> Path:
@@ -80,6 +82,8 @@ def write(plan: cp.Plan, prepared: Prepared, cache: Path, folder: Path, file_nam
         (folder / "scenario" / prepared.file_name).write_text(prepared.stripped_text)
     if cache.is_dir() and any(cache.rglob("*.json")) and cache.resolve() != (folder / "cache").resolve():
         shutil.copytree(cache, folder / "cache", dirs_exist_ok=True)
+    if plan.secure:
+        cp.issue_credentials(plan, prepared.scenario, folder / cp.CREDENTIALS)
     path = folder / file_name
     path.write_text(cp.render(plan, origin))
     return path
@@ -198,6 +202,8 @@ def _flags(opts: Options) -> list[str]:
         flags += ["--duration", f"{opts.duration:g}"]
     if opts.time_scale != 1.0:
         flags += ["--time-scale", f"{opts.time_scale:g}"]
+    if opts.secure:
+        flags.append("--secure")
     for o in opts.overrides:
         flags += ["--set", o]
     return flags
