@@ -24,6 +24,11 @@ SAME_MACHINE = DATA["fingerprint"] == rec.fingerprint()
 #: step boundaries, so they change the steps).
 RESTORE = {"paper-enclosing": ["target.leader=false", "integration.record_hz=10"],
            "paper-circumnavigation": ["integration.record_hz=10"]}
+#: every case: `dgvf sim` now defaults to integration.accuracy = "trajectory" (Dormand-Prince with
+#: an absolute local error for every model); the recording used the robot processes' stepping and
+#: error control (split ROS2 / Dormand-Prince at atol + rtol |phi|), restored here explicitly.
+#: (max_step is each scenario's own, unchanged: circumnavigation's file sets 0.004)
+OLD_INTEGRATION = ["integration.accuracy=final", "integration.atol=1e-6", "integration.rtol=1e-2"]
 
 
 def assert_same(ours, recorded, what):
@@ -47,7 +52,7 @@ def compare_summaries(ours: dict, recorded: dict, what: str):
 
 
 def check_sim_case(case):
-    overrides = RESTORE.get(case["scenario"], []) + case["overrides"]
+    overrides = OLD_INTEGRATION + RESTORE.get(case["scenario"], []) + case["overrides"]
     ours = rec.sim_case(case["scenario"], overrides, case["duration"])
     what = f"{case['scenario']} {case['overrides']}"
     compare_summaries(ours["summary"], case["summary"], what)

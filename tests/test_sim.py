@@ -72,8 +72,13 @@ def test_target_velocity_feed_forward_removes_the_lag():
     ("enclosing-wave", []),                         # m = 3, pinned
 ])
 def test_one_robot_in_the_vectorized_sim_equals_the_scalar_loop(name, overrides):
-    """N = 1 in the simulator (arrays) and the same robot integrated with floats agree."""
-    s = load(name, [*overrides, "groups[0].count=1", "graph.type=path"])
+    """N = 1 in the simulator (arrays) and the same robot integrated with floats agree.
+
+    With integration.accuracy = "final" the simulator steps as a robot process does (split ROS2);
+    that is the stepping compared here.
+    """
+    s = load(name, [*overrides, "groups[0].count=1", "graph.type=path",
+                    "integration.accuracy=final"])
     result = simulate(s, duration=3.0)
     dyn = s.robot_dynamics(0)
     ig = s.spec.integration

@@ -157,8 +157,15 @@ class Simulation:
             np.array([scenario.leader_gain(i) for i in range(N)])
         self.blocks = merge_groups(scenario)
         self.slices = [b.slice for b in self.blocks]
-        # Split ROS2 when every robot is a single integrator; Dormand-Prince otherwise.
-        self.implicit = all(g.dynamics.model.exact_transport for g in scenario.groups)
+        # accuracy = "final": split ROS2 when every robot is a single integrator (as their
+        # processes step), Dormand-Prince otherwise; "trajectory": Dormand-Prince for all, with an
+        # absolute local error, because the split's error control (relative to |phi|, and blind
+        # to the splitting error) lets a far robot's transient drift by metres.
+        ig = scenario.spec.integration
+        self.trajectory = ig.accuracy == "trajectory"
+        self.implicit = not self.trajectory and all(
+            g.dynamics.model.exact_transport for g in scenario.groups)
+        self.atol, self.rtol = (ig.trajectory_atol, 0.0) if self.trajectory else (ig.atol, ig.rtol)
         self.motion = scenario.target_motion
         self.estimator = None
         tracking = [g.tracking for g in scenario.groups if g.tracking is not None]
@@ -259,10 +266,10 @@ class Simulation:
         return solve
 
     def error(self, y, est, aux):
-        ig = self.s.spec.integration
         worst = 0.0
         for (g, sl, ys), fld in zip(self._blocks(y), aux, strict=True):
-            e = g.dynamics.step_error(ys, tuple(c[sl] for c in est), fld, ig.atol, ig.rtol, self.xp)
+            e = g.dynamics.step_error(ys, tuple(c[sl] for c in est), fld, self.atol, self.rtol,
+                                      self.xp)
             worst = max(worst, float(np.max(e)))
         return worst
 

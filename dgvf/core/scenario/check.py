@@ -100,6 +100,11 @@ def analyse(s: Scenario) -> Report:
                         f">~{pinned:.3g}/s on the path"))
     explicit = not all(g.dynamics.model.exact_transport for g in s.groups)
     ig = spec.integration
+    if not explicit and ig.accuracy == "trajectory" and ig.max_step > 3.3 / worst_rate:
+        # a cost, not a problem: the robot processes still take the split step
+        r.facts.append(("sim steps", f"`dgvf sim` steps explicitly (integration.accuracy = "
+                        f"trajectory): about {3.3 / worst_rate:.2g} s at the stability limit, "
+                        f"~{spec.duration * worst_rate / 3.3:.0f} steps for the run"))
     if explicit and ig.max_step > 3.3 / worst_rate:
         r.warnings.append(
             f"integration.max_step = {ig.max_step:g} s is above the explicit stability limit "

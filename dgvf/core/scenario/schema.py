@@ -481,7 +481,15 @@ class Tolerances(_Strict, kw_only=True):
 
 
 class Integration(_Strict, kw_only=True):
-    atol: Positive = 1e-6        # local error per step (m, rad) on the path
+    # `dgvf sim`: "trajectory" steps every model with Dormand-Prince 5(4) at an absolute local
+    # error of trajectory_atol, so the whole trajectory is accurate (tests/test_sim_accuracy.py:
+    # within 1e-2 m of a converged reference at every sample); "final" steps as the robot
+    # processes do (split ROS2 for single integrators, Dormand-Prince for unicycles, atol + rtol
+    # |phi|): the same final errors in fewer steps, but a robot that starts far from its path
+    # may leave the accurate transient by metres.
+    accuracy: Literal["trajectory", "final"] = "trajectory"
+    trajectory_atol: Positive = 1e-4  # m, rad: local error per step with accuracy = "trajectory"
+    atol: Positive = 1e-6        # robot processes (and "final"): local error per step on the path
     rtol: Positive = 1e-2        # ... plus this fraction of the robot's path error
     max_step: Positive = 0.05    # s
     record_hz: Positive = 10.0   # sim: samples of errors and trajectories
