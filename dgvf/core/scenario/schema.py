@@ -488,7 +488,7 @@ class Integration(_Strict, kw_only=True):
     # |phi|): the same final errors in fewer steps, but a robot that starts far from its path
     # may leave the accurate transient by metres.
     accuracy: Literal["trajectory", "final"] = "trajectory"
-    trajectory_atol: Positive = 1e-4  # m, rad: local error per step with accuracy = "trajectory"
+    trajectory_atol: Positive = 1e-6  # m, rad: local error per step with accuracy = "trajectory"
     atol: Positive = 1e-6        # robot processes (and "final"): local error per step on the path
     rtol: Positive = 1e-2        # ... plus this fraction of the robot's path error
     max_step: Positive = 0.05    # s
