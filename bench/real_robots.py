@@ -29,6 +29,10 @@ LATENCY = ["--plant", "external", "--set", "plant.latency_ms=30"]
 # (the worst of five robots over every sample reaches 4 sigma), so these rows count convergence at
 # 30 mm (6 sigma).
 NOISY = [*LATENCY, "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03"]
+# The filter keeps unicycles' lookahead points D + 2 x 0.05 m apart: D must leave room for the final
+# spacing (0.27 m on the star, 0.28 m on the circle; with D = 0.1 the star's points come closer than
+# 0.2 m on every lap and the filter holds the path error at 1.7e-2 m).
+EXPERIMENT_DISTANCE = 0.05
 FORMATION_DISTANCE = 0.5   # m, paper-formation: below the closest final spacing of its letters (0.79 m)
 
 CASES = {}
@@ -37,12 +41,12 @@ for name in ("circle", "star"):
     CASES[f"experiment-{name}, internal"] = dict(scenario=scenario, args=[])
     CASES[f"experiment-{name}, external 30 ms"] = dict(scenario=scenario, args=LATENCY)
     CASES[f"experiment-{name}, external 30 ms, 5 mm noise"] = dict(scenario=scenario, args=NOISY)
-    CASES[f"experiment-{name}, external 30 ms, 5 mm noise, filter D = 0.1 m"] = dict(
-        scenario=scenario, args=[*NOISY, "--set", "safety.distance=0.1"])
+    CASES[f"experiment-{name}, external 30 ms, 5 mm noise, filter D = {EXPERIMENT_DISTANCE} m"] = dict(
+        scenario=scenario, args=[*NOISY, "--set", f"safety.distance={EXPERIMENT_DISTANCE}"])
 FORMATION = ["--plant", "external", "--set", "plant.pose_rate_hz=25", "--set", "safety.sensed_rate_hz=25"]
-CASES["formation 82, external, no filter"] = dict(scenario="paper-formation", args=FORMATION, time_scale=2.0)
+CASES["formation 82, external, no filter"] = dict(scenario="paper-formation", args=FORMATION)
 CASES[f"formation 82, external, filter D = {FORMATION_DISTANCE} m"] = dict(
-    scenario="paper-formation", time_scale=2.0, args=[*FORMATION, "--set", f"safety.distance={FORMATION_DISTANCE}"])
+    scenario="paper-formation", args=[*FORMATION, "--set", f"safety.distance={FORMATION_DISTANCE}"])
 
 
 def case(name: str, spec: dict, duration: float | None, out: Path) -> dict:
@@ -57,8 +61,11 @@ def case(name: str, spec: dict, duration: float | None, out: Path) -> dict:
     finally:
         run.stop()
     final, safety = summary["final"], summary["safety"]
+    coord = [c for c in final["coord_error_max"] if c is not None]
     return {"case": name, "exit": code, "status": summary["status"], "converged_at": summary["converged_at"],
-            "path": final["path_error_max"], "coord": max(c for c in final["coord_error_max"] if c is not None),
+            "path": final["path_error_max"], "coord": max(coord) if coord else float("nan"),
+            "filtered_ticks": summary["messages"]["safety_filter"]["ticks_changed"],
+            "sidesteps": summary["messages"]["safety_filter"]["sidesteps"],
             "min_distance": safety["min_distance"], "distance": safety["distance"],
             "samples_closer": safety["samples_with_violations"], "stopped": safety["stopped_at_the_end"],
             "died": summary["processes"]["died"]}
@@ -100,12 +107,14 @@ def main() -> None:
                 row = case(name, spec, args.duration, Path(d))
             rows.append(row)
             print(json.dumps(row), flush=True)
-        print("\n| case | converged at (s) | final path (m) | final coord | closest pair (m) | samples closer than D |")
-        print("|---|---|---|---|---|---|")
+        print("\n| case | status | converged at (s) | final path (m) | final coord | closest pair (m) "
+              "| samples closer than D | ticks the filter changed (sidesteps) |")
+        print("|---|---|---|---|---|---|---|---|")
         for r in rows:
             conv = "never" if r["converged_at"] is None else f"{r['converged_at']:.2f}"
             closer = f"{r['samples_closer']} (D = {r['distance']:g} m)" if r["distance"] else "(no filter)"
-            print(f"| {r['case']} | {conv} | {r['path']:.2e} | {r['coord']:.2e} | {r['min_distance']:.3f} | {closer} |")
+            print(f"| {r['case']} | {r['status']} | {conv} | {r['path']:.2e} | {r['coord']:.2e} "
+                  f"| {r['min_distance']:.3f} | {closer} | {r['filtered_ticks']} ({r['sidesteps']}) |")
     print("\nCBF filter per call (median of 5 x 20000 calls):")
     for k, us in filter_cost():
         print(f"  {k} robots sensed: {us:.2f} us")
