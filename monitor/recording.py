@@ -39,14 +39,17 @@ class Recording:
         s = self.s = scenario
         self.n = s.n
         self.rec = rr.RecordingStream(f"dgvf-{s.name}", recording_id=recording_id)
+        # the paper's panels (path and coordination errors) next to the world, then what a
+        # distributed run adds: the leader's error when the target is pinned, the closest pair
+        panels = [rrb.TimeSeriesView(origin="/errors/path", name="path errors |phi_i| (m)"),
+                  rrb.TimeSeriesView(origin="/errors/coord", name="coordination errors"),
+                  rrb.TimeSeriesView(origin="/errors/speed", name="speed errors |w' - w*'|")]
+        if s.leader is not None:
+            panels.append(rrb.TimeSeriesView(origin="/errors/leader", name="leader error"))
+        panels += [rrb.TimeSeriesView(origin="/safety", name="closest pair (m)"),
+                   rrb.TextLogView(origin="/log", name="events")]
         blueprint = rrb.Blueprint(rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="world"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin="/errors/path", name="path errors |phi_i| (m)"),
-                rrb.TimeSeriesView(origin="/errors/coord", name="coordination errors"),
-                rrb.TimeSeriesView(origin="/errors/speed", name="speed errors |w' - w*'|"),
-                rrb.TextLogView(origin="/log", name="events")),
-            column_shares=[3, 2]))
+            rrb.Spatial3DView(origin="/world", name="world"), rrb.Vertical(*panels), column_shares=[3, 2]))
         self.url = None
         sinks = []
         if serve:
