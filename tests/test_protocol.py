@@ -169,6 +169,8 @@ DECODERS = {
     "command": lambda v, b: v.command(b, 3, 2),
     "sensed": lambda v, b: v.sensed(b, 3, 2),
     "leader": lambda v, b: v.leader(b),
+    "reconfigure": lambda v, b: v.reconfigure(b),
+    "fleet config": lambda v, b: v.fleet_config(b),
 }
 
 
