@@ -256,8 +256,9 @@ class Agent:
             self.leader_link.admission.limits = self.limits
         if self.target_admission is not None:
             self.target_admission.limits = self.limits
-        if self.robot is not None:
+        if self.robot is not None:  # a faster robot (robot.v_max) must not look unreachable
             self.robot.admission.limits = self.limits
+            self.robot.admission.speed = max(self.robot.admission.speed, self.limits.robot_speed)
         self.table.speeds = speeds
         self.loop.reconfigure(new, self.i, self.phase, self.limits)
         self.s = new

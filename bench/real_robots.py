@@ -53,8 +53,6 @@ def case(name: str, spec: dict, duration: float | None, out: Path) -> dict:
     args = [spec["scenario"], *spec["args"]]
     if duration is not None:
         args += ["--duration", str(duration)]
-    if "time_scale" in spec:
-        args += ["--time-scale", str(spec["time_scale"])]
     run = LiveRun(args, out)
     try:
         code, summary, _ = run.wait(900)

@@ -108,7 +108,6 @@ class Observer:
         s = self.s = scenario
         self.n = s.n
         self.edges = s.graph.edges
-        self.dynamics = [s.robot_dynamics(i) for i in range(s.count)]
         self.telemetry_ticks = max(1, round(s.spec.network.rate_hz / s.spec.network.telemetry_hz))
         self.period = 1.0 / s.spec.network.rate_hz
         self.buckets: dict[int, dict[int, protocol.State]] = {}

@@ -143,8 +143,12 @@ class Recording:
         for i in ids:
             st = sample.states[i]
             # a live reconfiguration may change a robot's curves: the sample's formation has them
-            dyn = sample.formation.dynamics[i] if sample.formation is not None else self._dyn.setdefault(
-                i, s.robot_dynamics(i))
+            if sample.formation is not None:
+                dyn = sample.formation.dynamics[i]
+            else:
+                if i not in self._dyn:  # built once per robot
+                    self._dyn[i] = s.robot_dynamics(i)
+                dyn = self._dyn[i]
             if dyn.f is None:
                 if sample.target is None:
                     continue

@@ -255,6 +255,12 @@ def test_schedule_errors_name_the_file_and_the_key(tmp_path, entry, key, message
     assert e.value.source == str(user) and e.value.key == key and message in e.value.message
 
 
+def test_an_external_plant_is_refused_before_anything_starts():
+    with pytest.raises(ScenarioError) as e:
+        prepare("paper-experiment-circle", ["plant.kind=external"])
+    assert e.value.key == "plant.kind" and "dgvf run --plant external" in e.value.message
+
+
 def test_faults_containers_cannot_act_out_are_refused_before_anything_starts(tmp_path):
     user = tmp_path / "p.toml"
     user.write_text(BUILTIN.read_text() + SCHEDULE)

@@ -96,11 +96,17 @@ def test_a_pose_blackout_stops_the_robot_and_the_telemetry_says_so(tmp_path):
             assert moving and all(c.u[0] > 0.0 for c in moving), cmds[-5:]
             assert sts and not sts[-1].stopped
             blackout = time.time() - epoch
-            assert wait_until(lambda: time.time() - epoch > blackout + 1.5, 5)
-            cmds, sts = drain()
+            cmds, sts = [], []
+
+            def stopped_reported() -> bool:  # the telemetry says `stopped`, a tick past the timeout
+                c, st = drain()
+                cmds.extend(c)
+                sts.extend(st)
+                return any(x.stopped and x.t_sim > blackout + 0.4 for x in sts)
+
+            assert wait_until(stopped_reported, 10), sts[-3:]
             late = [c for c in cmds if c.t_sim > blackout + 0.3 + 0.1]
             assert late and all(c.u == [0.0, 0.0] for c in late), late[:3]
-            assert any(x.stopped for x in sts if x.t_sim > blackout + 0.4), sts[-3:]
             publish_poses(blackout + 3.0)  # poses again: moving again
             cmds, sts = drain()
             assert any(c.u[0] > 0.0 for c in cmds), cmds[-5:]

@@ -234,7 +234,8 @@ def add_commands(sub) -> None:
     p.add_argument("--margin", type=positive, default=1.0, metavar="S",
                    help="apply this many wall seconds from now, so that every agent has it in time (default 1)")
     p.add_argument("--timeout", type=positive, default=10.0, metavar="S",
-                   help="seconds to wait for the launcher's answer (default 10)")
+                   help="seconds to wait for the launcher's answer (default 10), once connected; reaching "
+                        "the router is retried for DGVF_CONNECT_TIMEOUT (20 s)")
     _network(p)
     p.set_defaults(func=cmd_command)
 

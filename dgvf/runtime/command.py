@@ -96,6 +96,9 @@ def command(scenario: str, overrides: list[str], session_factory, margin: float 
         t_apply = -(-(now + margin * cfg.time_scale) // period) * period   # onto the tick grid
         msg = protocol.Reconfigure(protocol.VERSION, cfg.seq + 1, t_apply, time.time(), live)
         payload = protocol.encode(msg)
+        if (why := protocol.overrides_problem(live)) is not None:
+            say(f"refused: {why}")
+            return EXIT_REFUSED
         if len(payload) > protocol.MAX_RECONFIG_BYTES or len(live) > protocol.MAX_OVERRIDES:
             say(f"refused: {len(live)} live overrides ({len(payload)} bytes) are more than a reconfiguration "
                 f"carries ({protocol.MAX_OVERRIDES}, {protocol.MAX_RECONFIG_BYTES} bytes)")

@@ -255,6 +255,10 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
         from dgvf.runtime.command import ConfigStore
 
         store = ConfigStore(scenario, s, overrides, time_scale)
+        if (why := protocol.overrides_problem(list(overrides))) is not None:
+            # the fleet's config could not be decoded: say so now rather than at `dgvf command`
+            print(f"dgvf run: this run's own overrides cannot be sent to late starters ({why}); "
+                  f"`dgvf command` will not reach this fleet", file=sys.stderr, flush=True)
         config_queryable = session.declare_queryable(  # noqa: F841 (held for the run)
             keys.config, lambda query: query.reply(query.key_expr, store.reply))
         commands = session.declare_subscriber(keys.command, RingChannel(16))

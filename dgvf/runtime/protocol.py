@@ -354,6 +354,17 @@ def _finite(*values: float) -> bool:
 _U32 = 1 << 32
 
 
+def overrides_problem(items: list[str]) -> str | None:
+    """Why these `--set` overrides cannot travel in a reconfiguration or a fleet's config, or None."""
+    if len(items) > MAX_OVERRIDES:
+        return f"{len(items)} overrides, more than the {MAX_OVERRIDES} a message carries"
+    for o in items:
+        if not (0 < len(o) <= MAX_OVERRIDE_CHARS and "=" in o and o.isprintable()):
+            return (f"{o[:40]!r}...: an override is KEY=VALUE on one line of at most {MAX_OVERRIDE_CHARS} "
+                    "printable characters")
+    return None
+
+
 class Validator:
     """Decodes and checks the form of messages; counts every rejection by reason (``rejected``)."""
 
@@ -503,8 +514,7 @@ class Validator:
         return msg
 
     def _overrides(self, items: list[str]) -> bool:
-        return len(items) <= MAX_OVERRIDES and all(
-            0 < len(o) <= MAX_OVERRIDE_CHARS and "=" in o and o.isprintable() for o in items)
+        return overrides_problem(items) is None
 
     def reconfigure(self, payload: bytes) -> Reconfigure | None:
         """A reconfiguration's form; whether the overrides make a scenario the fleet can run, and
