@@ -34,17 +34,18 @@ def test_the_experiment_converges_with_an_external_plant(tmp_path):
     env = run_env()
     run = LiveRun([CIRCLE, "--plant", "external", "--duration", "30", "--set", "plant.latency_ms=30",
                    "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03",
-                   "--set", "safety.distance=0.1"], tmp_path, env)
+                   "--set", "safety.distance=0.05"], tmp_path, env)
     try:
         code, summary, _ = run.wait(180)
     finally:
         run.stop()
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
-    # the filter is active in the transient (robots pass 0.14-0.16 m apart), which slows it: converged
-    # at 17.4 s against 5.0 s without the filter in one run
-    assert summary["converged_at"] is not None and summary["converged_at"] < 28.0, summary
-    assert summary["safety"]["violations"] == 0 and summary["safety"]["min_distance"] >= 0.1
+    # the filter is active (it keeps the lookahead points 0.15 m apart; robots pass 0.14-0.16 m apart
+    # without it): converged at 5.8 s against 4.6 s without the filter in one run (docs/real-robots.md)
+    assert summary["converged_at"] is not None and summary["converged_at"] < 20.0, summary
+    assert summary["messages"]["safety_filter"]["ticks_changed"] > 0
+    assert summary["safety"]["violations"] == 0 and summary["safety"]["min_distance"] >= 0.05
     assert summary["safety"]["stopped_at_the_end"] == []
     assert processes_with(env) == []
 
