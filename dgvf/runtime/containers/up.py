@@ -247,7 +247,7 @@ def _drive(opts: Options, plan: cp.Plan, file: Path, project: str, env: dict, de
             elif line.strip():
                 print(line, file=sys.stderr, flush=True)
         now = time.time()
-        if line is None and result.epoch is None and time.monotonic() > deadline:
+        if result.epoch is None and time.monotonic() > deadline:  # even while their logs flow
             raise dk.DockerError(f"the agents did not all come up within {limit:g} s (see the barrier's "
                                  "and the agents' logs)")
         if result.epoch is not None:
