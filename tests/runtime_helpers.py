@@ -8,14 +8,17 @@ import json
 import os
 import signal
 import subprocess
-import sys
-import time
 import uuid
 from pathlib import Path
 
-from dgvf.runtime.harness import LiveRun, ask_epoch, errors_from_recording, wait_sim  # noqa: F401 (for tests)
-
-DGVF = [sys.executable, "-m", "dgvf.cli"]
+from dgvf.runtime.harness import (  # noqa: F401 (for tests)
+    DGVF,
+    LiveRun,
+    ask_epoch,
+    errors_from_recording,
+    wait_sim,
+    wait_until,
+)
 
 
 def run_env() -> dict:
@@ -37,15 +40,6 @@ def processes_with(env: dict) -> list[int]:
         except OSError:
             continue
     return out
-
-
-def wait_until(condition, timeout: float, step: float = 0.1) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(step)
-    return condition()
 
 
 def dgvf_run(args: list[str], out: Path, env: dict, timeout: float) -> tuple[subprocess.CompletedProcess, dict]:
