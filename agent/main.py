@@ -327,8 +327,8 @@ class Agent:
                 log(self.i, f"joined at t = {t:.2f} s from {self.table.active} neighbours")
         coord = state = stats = None
         robot = self.robot
-        if robot is not None and robot.fresh(t):  # the measured pose replaces the integrated one
-            self.loop.measure(robot.pose.p, robot.pose.theta)
+        if robot is not None and robot.fresh(t):  # the measured pose, predicted to t, replaces the integrated one
+            self.loop.measure(*robot.predicted(t))
         ready = self.joined and (self.estimator is None or self.estimator.ready) and (
             robot is None or robot.pose is not None)
         if ready:
@@ -340,7 +340,7 @@ class Agent:
                 state = self.state_payload(k, t)
         command = None
         if robot is not None:  # a command every tick: the field's, or a stop
-            u = robot.command(self.loop, t) if ready else (0.0,) * robot.io.command_size
+            u = robot.command(self.loop, t, ready)
             command = robot.io.encode_command(t, u)
         if k % self.stats_every == 0:
             stats = self.stats_payload(t)

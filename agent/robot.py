@@ -7,15 +7,24 @@ closed loop, computes the command of its model from the field at that pose (a un
 scenario asks for one (dgvf.core.safety, from the robots the sensor sees), and publishes it on
 the robot's command key.
 
+The pose is predicted to the present: a measured pose is already some time old (the motion
+capture's period and the network), and a robot moving metres per tick is not where it was seen.
+The agent knows what the robot has done since, the commands it sent (acting after
+`plant.latency_ms`, clipped to the model's limits as the robot clips them), and moves the
+measured pose along them (dgvf.core.kinematics).
+
 Stale poses: the last pose is held for `plant.pose_timeout`; after that the robot is told to
 stop (a zero command, every tick), because a real robot must not run on with an old command, and
-the telemetry says so (`stopped`). The first fresh pose starts it again.
+the telemetry says so (`stopped`). The first fresh pose starts it again. With the safety filter
+on, the same holds for what the sensor sees: no sensing, no motion.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 
+from dgvf.core.kinematics import move, saturate
 from dgvf.core.safety import SafetyFilter, point_to_unicycle, unicycle_point, unicycle_to_point
 from dgvf.core.scenario.build import Scenario
 from dgvf.runtime.admission import PoseAdmission
@@ -23,6 +32,7 @@ from dgvf.runtime.protocol import Validator
 from dgvf.runtime.robot_io import RobotIO
 
 POSE_RING, SENSED_RING = 8, 4
+HISTORY = 64   # commands kept for the pose prediction (a pose older than that is stale anyway)
 
 
 class Robot:
@@ -36,12 +46,20 @@ class Robot:
         self.admission = PoseAdmission(limits, limits.robot_speed, plant.pose_noise_std, lead,
                                        1.0 / plant.pose_rate_hz)
         self.pose_timeout = plant.pose_timeout
+        self.latency = plant.latency_ms / 1000.0
+        self.period = 1.0 / s.spec.network.rate_hz
+        model = s.robot_dynamics(i).model
+        self.v_max = model.v_max
+        self.omega_max = getattr(model, "omega_max", math.inf)
+        self.climb_max = getattr(model, "climb_max", math.inf)
+        self.sent = deque(maxlen=HISTORY)   # (t_acts, u as the robot executes it)
         self.pose = None            # the newest admitted pose (robot_io.Pose)
         self.sensed = None          # (t_sim, others) from the robot's sensor
         self.filter = None
         if safety.distance > 0:
             self.filter = SafetyFilter(safety.distance, safety.gamma,
-                                       lookahead=safety.lookahead if self.unicycle else 0.0)
+                                       lookahead=safety.lookahead if self.unicycle else 0.0,
+                                       sensing_range=safety.sensing_range)
         self.stopped = True         # no fresh pose: the robot is told to stop
         self.filtered = self.sidesteps = 0   # ticks the filter changed the command, or broke a deadlock
         self.nearest = math.inf     # m, the closest robot the sensor saw last
@@ -82,47 +100,68 @@ class Robot:
             self.sensed = (msg.t_sim, msg.others)
 
     def fresh(self, t: float) -> bool:
-        """Whether the pose is recent enough to act on; also sets ``stopped``."""
-        self.stopped = self.pose is None or t - self.pose.t_sim > self.pose_timeout
+        """Whether the pose (and, with the filter, the sensing) is recent enough to act on; also
+        sets ``stopped``."""
+        timeout = self.pose_timeout
+        blind = self.filter is not None and (self.sensed is None or t - self.sensed[0] > timeout)
+        self.stopped = self.pose is None or t - self.pose.t_sim > timeout or blind
         return not self.stopped
 
-    def command(self, loop, t: float) -> tuple[float, ...]:
-        """The command for the loop's state at time t (the measured pose), filtered; zero when the
-        pose is stale or the field cannot be evaluated."""
-        zero = (0.0,) * self.io.command_size
-        if self.stopped:
-            return zero
-        u = loop.command(t)
+    def predicted(self, t: float) -> tuple[tuple[float, ...], float]:
+        """The measured pose moved to time t along the commands in force since it was taken."""
+        x, theta, s = self.pose.p, self.pose.theta, self.pose.t_sim
+        u = None
+        for t_acts, uc in self.sent:
+            if t_acts <= s:
+                u = uc
+                continue
+            if t_acts >= t:
+                break
+            if u is not None:
+                x, theta = move(x, theta, u, t_acts - s, self.unicycle)
+            s, u = t_acts, uc
+        if u is not None and t > s:
+            x, theta = move(x, theta, u, t - s, self.unicycle)
+        return x, theta
+
+    def command(self, loop, t: float, ready: bool = True) -> tuple[float, ...]:
+        """The command for the loop's state at time t (the predicted pose), filtered; zero when
+        the loop is not ready, the pose or sensing is stale or the field cannot be evaluated.
+        Every command is remembered as the robot will execute it, for ``predicted``."""
+        u = self._command(loop, t) if ready and not self.stopped else None
         if u is None:
-            return zero
-        if self.filter is None:
+            u = (0.0,) * self.io.command_size
+        self.sent.append((t + self.latency, saturate(u, self.unicycle, self.v_max, self.omega_max, self.climb_max)))
+        return u
+
+    def _command(self, loop, t: float) -> tuple[float, ...] | None:
+        u = loop.command(t)
+        if u is None or self.filter is None:
             return u
         return self._filter(u, loop.y, t)
 
     def _filter(self, u: tuple[float, ...], y: tuple, t: float) -> tuple[float, ...]:
-        others = []
-        if self.sensed is not None and t - self.sensed[0] <= self.pose_timeout:
-            others = self.sensed[1]
+        t_sensed, others = self.sensed
+        # the command acts after the latency and holds for a period; the positions are already old
+        horizon = max(0.0, t - t_sensed) + self.latency + self.period
         n, la = self.n, self.filter.lookahead
         if self.unicycle:  # filter the point ahead of the robot, which moves like a single integrator
             theta = y[n]
             ux, uy = unicycle_to_point(u[0], u[1], theta, la)
             u_point = (ux, uy) if n == 2 else (ux, uy, u[2])
+            mine = unicycle_point(0.0, 0.0, theta, la)
             rel = []
             for o in others:
                 jx, jy = unicycle_point(o[0], o[1], o[n], la)  # the other's point, relative to our centre
-                mine = unicycle_point(0.0, 0.0, theta, la)
                 rel.append((jx - mine[0], jy - mine[1], *o[2:n]))
         else:
             u_point, rel = u, [tuple(o[:n]) for o in others]
-        out = self.filter(u_point, rel)
+        out = self.filter(u_point, rel, horizon)
         self.nearest = out.nearest
-        if out.active:
+        if out.active or out.u != tuple(u_point):
             self.filtered += 1
         if out.sidestep:
             self.sidesteps += 1
         if not self.unicycle:
             return out.u
-        v, w = point_to_unicycle(out.u[0], out.u[1], y[n], la)
-        return (v, w) if n == 2 else (v, w, out.u[2])
-
+        return self.filter.unicycle(out, y[n], self.v_max, self.omega_max, self.climb_max)

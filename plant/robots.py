@@ -17,11 +17,8 @@ import random
 from collections import deque
 from dataclasses import dataclass, field
 
+from dgvf.core.kinematics import move, saturate
 from dgvf.core.scenario.build import Scenario
-
-
-def _clip(v: float, limit: float) -> float:
-    return max(-limit, min(limit, v))
 
 
 @dataclass
@@ -41,14 +38,7 @@ class Robot:
     stopped: bool = True
 
     def saturate(self, u: tuple[float, ...]) -> tuple[float, ...]:
-        if self.unicycle:
-            out = [_clip(u[0], self.v_max), _clip(u[1], self.omega_max)]
-            if self.n == 3:
-                out.append(_clip(u[2], self.climb_max))
-            return tuple(out)
-        speed = math.sqrt(sum(c * c for c in u))
-        scale = min(1.0, self.v_max / speed) if speed > 0 else 1.0
-        return tuple(c * scale for c in u)
+        return saturate(u, self.unicycle, self.v_max, self.omega_max, self.climb_max)
 
     def command(self, t: float, u: tuple[float, ...]) -> None:
         """A command arriving at simulated time t; it acts from t + latency."""
@@ -62,21 +52,8 @@ class Robot:
         self.stopped = t - self.last_command > self.command_timeout or not self.u
         if self.stopped:
             return
-        if self.unicycle:
-            v, w = self.u[0], self.u[1]
-            th = self.theta
-            if abs(w) > 1e-9:
-                self.x[0] += v / w * (math.sin(th + w * dt) - math.sin(th))
-                self.x[1] -= v / w * (math.cos(th + w * dt) - math.cos(th))
-            else:
-                self.x[0] += v * dt * math.cos(th)
-                self.x[1] += v * dt * math.sin(th)
-            self.theta = math.atan2(math.sin(th + w * dt), math.cos(th + w * dt))
-            if self.n == 3:
-                self.x[2] += self.u[2] * dt
-        else:
-            for j in range(self.n):
-                self.x[j] += self.u[j] * dt
+        x, self.theta = move(tuple(self.x), self.theta, self.u, dt, self.unicycle)
+        self.x[:] = x
 
 
 class Fleet:

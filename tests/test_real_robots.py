@@ -118,3 +118,42 @@ def test_a_pose_blackout_stops_the_robot_and_the_telemetry_says_so(tmp_path):
     finally:
         procs.stop()
     assert processes_with(env) == []
+
+
+def test_two_robots_sent_head_on_never_come_closer_than_the_safety_distance(tmp_path):
+    """safety-head-on: two unicycles go round one circle in opposite directions and meet head-on
+    at t = 5.2 s and 15.7 s. Every pose `dgvf plant` publishes (100 Hz, no noise: the robots'
+    true positions) is read off the network: the centres never come closer than D = 0.1 m, and
+    the robots pass each other (each goes on round the circle in its own direction)."""
+    import math
+
+    env = run_env()
+    run = LiveRun(["safety-head-on", "--duration", "20"], tmp_path, env)
+    try:
+        session = open_session("client", [run.endpoint()])
+        try:
+            subs = [session.declare_subscriber(P.Keys("safety-head-on").robot_pose(i), FifoChannel(100000))
+                    for i in range(2)]
+            code, summary, _ = run.wait(180)
+            validator = P.Validator()
+            tracks = []
+            for i, sub in enumerate(subs):
+                poses = (validator.robot_pose(bytes(m.payload), i, 2) for m in iter(sub.try_recv, None))
+                tracks.append({p.t_sim: p.p for p in poses if p is not None})
+        finally:
+            session.close()
+    finally:
+        run.stop()
+    assert code == 0, (tmp_path / "launcher.err").read_text()
+    common = sorted(set(tracks[0]) & set(tracks[1]))
+    assert len(common) > 1500 and common[-1] > 19.0      # 100 Hz for 20 s, both meetings seen
+    closest = min(math.dist(tracks[0][t], tracks[1][t]) for t in common)
+    assert closest >= 0.1, closest
+    assert summary["safety"]["violations"] == 0 and summary["messages"]["safety_filter"]["ticks_changed"] > 0
+
+    def turned(track):  # the angle swept around the centre, unwrapped
+        angles = [math.atan2(track[t][1], track[t][0]) for t in common]
+        return sum(math.remainder(b - a, 2 * math.pi) for a, b in zip(angles, angles[1:]))
+    # nominally 0.3 rad/s for 20 s = 6 rad: past both meetings (at pi/2 and 3 pi/2 from the start)
+    assert turned(tracks[0]) > 3 * math.pi / 2 + 0.5 and turned(tracks[1]) < -(3 * math.pi / 2 + 0.5)
+    assert processes_with(env) == []

@@ -69,3 +69,94 @@ def test_the_unicycle_lookahead_map_is_invertible():
         ux, uy = unicycle_to_point(0.3, -1.2, theta, 0.05)
         v, w = point_to_unicycle(ux, uy, theta, 0.05)
         assert (v, w) == pytest.approx((0.3, -1.2))
+
+
+# --- sampled data: the filter as robots run it -------------------------------------------------
+
+def simulate_sampled(f: SafetyFilter, starts, goals, unicycle: bool, period=0.04, age=0.04, latency=0.03,
+                     speed=20.0, omega_max=math.inf, duration=6.0, dt=0.002, sampled=True):
+    """Robots driving to goals at ``speed``, each acting every ``period`` on the others' positions
+    sensed ``age`` ago, its command taking effect ``latency`` later and held (as `dgvf plant` moves
+    them); returns the closest two centres came and the final positions."""
+    from dgvf.core.kinematics import move, saturate
+    from dgvf.core.safety import unicycle_point
+
+    n_robots = len(starts)
+    poses = [((float(p[0]), float(p[1])), math.atan2(g[1] - p[1], g[0] - p[0])) for p, g in zip(starts, goals)]
+    history = []                 # (t, poses): what the sensor reports later
+    queues = [[] for _ in poses]  # (t_acts, u)
+    acting = [(0.0, 0.0)] * n_robots
+    closest, t, next_tick = math.inf, 0.0, 0.0
+    la = f.lookahead
+    while t < duration:
+        history.append((t, list(poses)))
+        if t >= next_tick - 1e-12:
+            seen_t, seen = max((h for h in history if h[0] <= t - age + 1e-12), default=history[0], key=lambda h: h[0])
+            horizon = (t - seen_t) + latency + period if sampled else 0.0
+            for i, ((x, th), g) in enumerate(zip(poses, goals)):
+                d = (g[0] - x[0], g[1] - x[1])
+                dist = math.hypot(*d)
+                if unicycle:
+                    err = math.atan2(d[1], d[0]) - th
+                    err = math.atan2(math.sin(err), math.cos(err))
+                    u_nom = (min(speed, 2.0 * dist) * max(0.0, math.cos(err)), 8.0 * err)
+                    point = unicycle_to_point(*u_nom, th, la)
+                    mine = unicycle_point(0.0, 0.0, th, la)
+                    rel = []
+                    for j, (xj, thj) in enumerate(seen):
+                        if j != i and math.dist(xj, seen[i][0]) <= f.sensing_range:
+                            pj = unicycle_point(xj[0] - seen[i][0][0], xj[1] - seen[i][0][1], thj, la)
+                            rel.append((pj[0] - mine[0], pj[1] - mine[1]))
+                    out = f(point, rel, horizon)
+                    u = f.unicycle(out, th, omega_max=omega_max)
+                else:
+                    s = min(speed, 2.0 * dist) / dist if dist > 0 else 0.0
+                    rel = [(xj[0] - seen[i][0][0], xj[1] - seen[i][0][1]) for j, (xj, _) in enumerate(seen)
+                           if j != i and math.dist(xj, seen[i][0]) <= f.sensing_range]
+                    u = f((d[0] * s, d[1] * s), rel, horizon).u
+                queues[i].append((t + latency, saturate(u, unicycle, omega_max=omega_max)))
+            next_tick += period
+        for i in range(n_robots):
+            while queues[i] and queues[i][0][0] <= t + 1e-12:
+                acting[i] = queues[i].pop(0)[1]
+            poses[i] = move(poses[i][0], poses[i][1], acting[i], dt, unicycle)
+        closest = min(closest, min(math.dist(poses[a][0], poses[b][0])
+                                   for a in range(n_robots) for b in range(a + 1, n_robots)))
+        t += dt
+        history = history[-200:]
+    return closest, [p for p, _ in poses]
+
+
+@pytest.mark.parametrize("unicycle", [False, True])
+def test_fast_robots_sampled_at_25_hz_keep_the_distance(unicycle):
+    """Robots at 20 m/s, acting at 25 Hz on positions 40 ms old with 30 ms of latency (metres per
+    tick, as paper-formation's robots move): the continuous-time filter alone lets them through
+    each other; the sampled-data guards (the rate and the speed cap) keep them D apart."""
+    kw = dict(lookahead=0.05 if unicycle else 0.0, sensing_range=2.0)
+    starts, goals = [(-10.0, 0.0), (10.0, 0.01), (0.0, -10.0)], [(10.0, 0.0), (-10.0, 0.0), (0.0, 10.0)]
+    omega = 20.0 if unicycle else math.inf
+    closest, _ = simulate_sampled(SafetyFilter(distance=0.5, gamma=2.0, **kw), starts, goals, unicycle,
+                                  omega_max=omega)
+    assert closest >= 0.5
+    # without the horizon (the continuous-time filter) the same robots come closer than D
+    closest_naive, _ = simulate_sampled(SafetyFilter(distance=0.5, gamma=2.0, **kw), starts, goals, unicycle,
+                                        omega_max=omega, sampled=False)
+    assert closest_naive < 0.5
+
+
+def test_a_unicycle_at_its_turn_limit_keeps_the_constraints():
+    f = SafetyFilter(distance=0.2, gamma=2.0, lookahead=0.05)
+    others = [(0.4, 0.02)]            # a point just ahead, slightly to the left
+    out = f(unicycle_to_point(0.5, 0.0, 0.0, 0.05), others, 0.1)
+    v, w = f.unicycle(out, 0.0, v_max=0.5, omega_max=1.0)
+    assert abs(w) <= 1.0
+    ux, uy = unicycle_to_point(v, w, 0.0, 0.05)
+    for a, b in out.rows:
+        assert a[0] * ux + a[1] * uy >= b - 1e-9
+
+
+def test_the_speed_cap_follows_the_sensing_range_and_the_horizon():
+    f = SafetyFilter(distance=0.5, sensing_range=5.0)
+    assert f.speed_cap(0.1) == pytest.approx(4.5 / 0.4)
+    assert f((100.0, 0.0), [], 0.1).u == pytest.approx((4.5 / 0.4, 0.0))
+    assert SafetyFilter(distance=0.5).speed_cap(0.1) == math.inf

@@ -202,7 +202,7 @@ def test_overrides_are_validated_like_the_file(tmp_path):
 @pytest.mark.parametrize("name", builtin_names())
 def test_built_in_scenarios_load(name):
     s = load(name)
-    assert s.name == name and s.count >= 5
+    assert s.name == name and s.count >= 2
     assert s.spec.duration <= 120
 
 

@@ -16,6 +16,23 @@ pass, a few passes for several). Unicycles are filtered at a point ``lookahead``
 centre, which moves like a single integrator, (u_x, u_y) = (v cos th - l w sin th, v sin th +
 l w cos th), with D grown by twice the lookahead so that the centres keep D apart.
 
+Sampled data. That condition holds in continuous time; a robot acts on a sensed position that is
+already ``age`` old, through an actuation latency, and holds each command for a period, so a
+command is in force up to a horizon tau = age + latency + period after the positions it was
+computed from. Two guards make the guarantee hold at that rate (docs/real-robots.md):
+
+- the rate: gamma is lowered to at most KAPPA / tau, so that over one horizon the two robots
+  together close at most a quarter of the barrier's h / d, about half of the gap d - D (near
+  the boundary the allowed closing speed is gamma (d^2 - D^2) / (2 d) for the pair);
+- the speed: a robot just outside the sensing range R is invisible until the next sample, so
+  every robot's speed is capped at (R - D) / (4 tau): an unseen pair closes at most half of
+  R - D before both filters see it.
+
+A robot cannot always do what the filter asks: a unicycle's turn rate is limited, and turning the
+point sideways at speed s takes omega = s / lookahead. ``unicycle`` then keeps the clipped
+omega and chooses the speed v in the interval where every constraint still holds; a stop
+(v = omega = 0) always satisfies them while no pair is closer than D (every b_j <= 0).
+
 Where convergence is lost (see docs/real-robots.md): the filter can only slow or turn a robot.
 If two robots' formation places lie closer than D, they never reach them; and when a nominal
 command points straight at another robot, the projection leaves nothing but a stop, and two
@@ -31,12 +48,17 @@ import math
 from dataclasses import dataclass
 
 
+# gamma tau at most this: over one horizon a pair closes at most about half its gap to D
+KAPPA = 0.5
+
+
 @dataclass(frozen=True)
 class Filtered:
     u: tuple[float, ...]       # the safe command (a velocity, m/s)
     active: int                # constraints that bound it
     nearest: float             # m, the closest sensed robot (inf: none)
     sidestep: bool             # the deadlock tie-break was used
+    rows: tuple = ()           # the constraints (a_j, b_j) it satisfies
 
 
 def _dot(a, b) -> float:
@@ -48,6 +70,7 @@ class SafetyFilter:
     distance: float            # m, D: no two robots closer than this
     gamma: float = 2.0         # 1/s, how fast a robot may approach the boundary
     lookahead: float = 0.0     # m, unicycles: filter the point this far ahead
+    sensing_range: float = math.inf  # m, R: the robots beyond it are not seen
     passes: int = 30           # Hildreth passes at most
     sidestep: float = 0.2      # fraction of the nominal speed used to break a deadlock
 
@@ -56,18 +79,36 @@ class SafetyFilter:
         """The distance kept between the filtered points."""
         return self.distance + 2.0 * self.lookahead
 
-    def constraints(self, others: list[tuple[float, ...]]) -> list[tuple[tuple[float, ...], float]]:
-        D2 = self.keep * self.keep
-        return [(tuple(-2.0 * c for c in r), -0.5 * self.gamma * (_dot(r, r) - D2)) for r in others]
+    def rate(self, horizon: float) -> float:
+        """gamma for commands in force ``horizon`` seconds after the positions they use."""
+        return min(self.gamma, KAPPA / horizon) if horizon > 0 else self.gamma
 
-    def __call__(self, u_nom: tuple[float, ...], others: list[tuple[float, ...]]) -> Filtered:
+    def speed_cap(self, horizon: float) -> float:
+        """The fastest a robot may go when it sees only ``sensing_range`` around it."""
+        if horizon <= 0 or math.isinf(self.sensing_range):
+            return math.inf
+        return max(0.0, self.sensing_range - self.keep) / (4.0 * horizon)
+
+    def constraints(self, others: list[tuple[float, ...]], gamma: float | None = None
+                    ) -> list[tuple[tuple[float, ...], float]]:
+        D2 = self.keep * self.keep
+        g = self.gamma if gamma is None else gamma
+        return [(tuple(-2.0 * c for c in r), -0.5 * g * (_dot(r, r) - D2)) for r in others]
+
+    def __call__(self, u_nom: tuple[float, ...], others: list[tuple[float, ...]], horizon: float = 0.0) -> Filtered:
         """The safe velocity for relative positions ``others`` of the sensed robots (same
-        dimension as u_nom; for unicycles, of their lookahead points)."""
+        dimension as u_nom; for unicycles, of their lookahead points), for a command in force up
+        to ``horizon`` seconds after they were sensed (0: continuous time)."""
         nearest = min((math.sqrt(_dot(r, r)) for r in others), default=math.inf)
-        rows = [(a, b) for a, b in self.constraints(others) if _dot(a, a) > 0.0]
+        cap = self.speed_cap(horizon)
+        nominal = math.sqrt(_dot(u_nom, u_nom))
+        if nominal > cap:   # scaling towards 0 keeps every constraint that 0 satisfies
+            u_nom = tuple(c * cap / nominal for c in u_nom)
+            nominal = cap
+        rows = [(a, b) for a, b in self.constraints(others, self.rate(horizon)) if _dot(a, a) > 0.0]
         u, lam = self._solve(list(u_nom), rows)
         active = sum(1 for x in lam if x > 0.0)
-        speed, nominal = math.sqrt(_dot(u, u)), math.sqrt(_dot(u_nom, u_nom))
+        speed = math.sqrt(_dot(u, u))
         sidestep = False
         if active and nominal > 0.0 and speed < 0.1 * nominal:
             a = rows[max(range(len(rows)), key=lambda k: lam[k])][0]
@@ -78,7 +119,37 @@ class SafetyFilter:
                 push = [c + self.sidestep * nominal * tc / norm for c, tc in zip(u, t, strict=True)]
                 u, lam = self._solve(push, rows)
                 sidestep = True
-        return Filtered(tuple(u), sum(1 for x in lam if x > 0.0), nearest, sidestep)
+        return Filtered(tuple(u), sum(1 for x in lam if x > 0.0), nearest, sidestep, tuple(rows))
+
+    def unicycle(self, out: Filtered, theta: float, v_max: float = math.inf, omega_max: float = math.inf,
+                 climb_max: float = math.inf) -> tuple[float, ...]:
+        """A unicycle's (v, omega[, z']) that moves its lookahead point as ``out`` asks, within
+        the robot's limits; where a limit binds, the speed in the interval where every
+        constraint of ``out`` still holds (a stop, at worst)."""
+        la = self.lookahead
+        v, w = point_to_unicycle(out.u[0], out.u[1], theta, la)
+        z = out.u[2] if len(out.u) == 3 else None
+        if abs(w) <= omega_max and abs(v) <= v_max and (z is None or abs(z) <= climb_max):
+            return (v, w) if z is None else (v, w, z)
+        c, s = math.cos(theta), math.sin(theta)
+        heading = (c, s, 0.0)
+        for w_try, z_try in ((max(-omega_max, min(omega_max, w)), None if z is None else max(-climb_max, min(climb_max, z))),
+                             (0.0, None if z is None else 0.0)):
+            turn = (-s * la * w_try, c * la * w_try, z_try or 0.0)   # the point's motion at v = 0
+            lo, hi = -v_max, v_max
+            for a, b in out.rows:
+                alpha = _dot(a, heading[:len(a)])
+                beta = b - _dot(a, turn[:len(a)])
+                if alpha > 0.0:
+                    lo = max(lo, beta / alpha)
+                elif alpha < 0.0:
+                    hi = min(hi, beta / alpha)
+                elif beta > 0.0:
+                    lo = math.inf
+            if lo <= hi:
+                v_ok = max(lo, min(hi, v))
+                return (v_ok, w_try) if z is None else (v_ok, w_try, z_try)
+        return (0.0, 0.0) if z is None else (0.0, 0.0, 0.0)
 
     def _solve(self, u: list[float], rows) -> tuple[list[float], list[float]]:
         """Hildreth: lambda_k <- max(0, lambda_k + (b_k - a_k . u) / |a_k|^2), u = u_nom + sum lambda_k a_k."""

@@ -139,6 +139,7 @@ def analyse(s: Scenario) -> Report:
         r.warnings.append(f"network.neighbour_timeout = {net.neighbour_timeout:g} s is under "
                           f"2.5 periods ({2.5 * T:.3g} s): one late message drops a neighbour")
     _faults(s, r)
+    _safety(s, r)
     from dgvf.core.limits import derive
 
     lim = derive(s)
@@ -152,6 +153,39 @@ def analyse(s: Scenario) -> Report:
         r.warnings.append(f"target.rate_hz = {spec.target.rate_hz:g} is below the control rate "
                           f"{net.rate_hz:g} Hz: the robots see the target less often than they act")
     return r
+
+
+def _safety(s: Scenario, r: Report) -> None:
+    """The safety filter's speed cap (dgvf.core.safety): a robot may not outrun its sensor."""
+    spec = s.spec
+    safety, plant = spec.safety, spec.plant
+    if safety.distance <= 0:
+        return
+    if plant.kind != "external":
+        r.warnings.append("safety.distance is set but the plant is internal: the filter runs only with "
+                          "plant.kind = \"external\" (the robots' sensors are in the plant)")
+        return
+    from dgvf.core.safety import SafetyFilter
+
+    unicycles = any(not g.dynamics.model.exact_transport for g in s.groups)
+    f = SafetyFilter(safety.distance, safety.gamma, lookahead=safety.lookahead if unicycles else 0.0,
+                     sensing_range=safety.sensing_range)
+    # the longest a command is in force after the positions it used: a sensed sample's age, the
+    # actuation latency and one period of holding
+    horizon = 1.0 / safety.sensed_rate_hz + plant.latency_ms / 1000.0 + 1.0 / spec.network.rate_hz
+    cap = f.speed_cap(horizon)
+    r.facts.append(("safety", f"pairs kept {f.keep:g} m apart (D = {safety.distance:g} m); commands in force up to "
+                    f"{horizon * 1e3:.0f} ms after what they sense, so gamma <= {f.rate(horizon):.3g}/s and "
+                    f"speeds <= {cap:.3g} m/s (sensing range {safety.sensing_range:g} m)"))
+    if cap <= 0:
+        r.warnings.append(f"safety.sensing_range = {safety.sensing_range:g} m does not reach past the kept "
+                          f"distance {f.keep:g} m: every robot is held still")
+        return
+    slow = [g.name for g in s.groups if g.dynamics.model.v_max > cap]
+    if slow:
+        r.warnings.append(f"the safety filter caps speeds at {cap:.3g} m/s (safety.sensing_range "
+                          f"{safety.sensing_range:g} m over a {horizon * 1e3:.0f} ms horizon), below the robots' "
+                          f"v_max in {', '.join(slow)}: a longer range or a faster rate lets them go faster")
 
 
 def _reached(count: int, links: set[tuple[int, int]]) -> list[int]:
