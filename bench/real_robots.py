@@ -34,6 +34,8 @@ NOISY = [*LATENCY, "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.p
 # 0.2 m on every lap and the filter holds the path error at 1.7e-2 m).
 EXPERIMENT_DISTANCE = 0.05
 FORMATION_DISTANCE = 0.5   # m, paper-formation: below the closest final spacing of its letters (0.79 m)
+# m: the filter caps speeds at (R - D) / (4 horizon), about 15 m/s here at 25 Hz (`dgvf check`)
+FORMATION_RANGE = 5.0
 
 CASES = {}
 for name in ("circle", "star"):
@@ -45,8 +47,9 @@ for name in ("circle", "star"):
         scenario=scenario, args=[*NOISY, "--set", f"safety.distance={EXPERIMENT_DISTANCE}"])
 FORMATION = ["--plant", "external", "--set", "plant.pose_rate_hz=25", "--set", "safety.sensed_rate_hz=25"]
 CASES["formation 82, external, no filter"] = dict(scenario="paper-formation", args=FORMATION)
-CASES[f"formation 82, external, filter D = {FORMATION_DISTANCE} m"] = dict(
-    scenario="paper-formation", args=[*FORMATION, "--set", f"safety.distance={FORMATION_DISTANCE}"])
+CASES[f"formation 82, external, filter D = {FORMATION_DISTANCE} m, range {FORMATION_RANGE:g} m"] = dict(
+    scenario="paper-formation", args=[*FORMATION, "--set", f"safety.distance={FORMATION_DISTANCE}",
+                                      "--set", f"safety.sensing_range={FORMATION_RANGE}"])
 
 
 def case(name: str, spec: dict, duration: float | None, out: Path) -> dict:
