@@ -157,3 +157,20 @@ def test_two_robots_sent_head_on_never_come_closer_than_the_safety_distance(tmp_
     # nominally 0.3 rad/s for 20 s = 6 rad: past both meetings (at pi/2 and 3 pi/2 from the start)
     assert turned(tracks[0]) > 3 * math.pi / 2 + 0.5 and turned(tracks[1]) < -(3 * math.pi / 2 + 0.5)
     assert processes_with(env) == []
+
+
+def test_a_closed_network_carries_the_ros2_layouts(tmp_path):
+    """`--secure` with plant.format = rmw_zenoh: poses and commands travel on the ROS 2 topics'
+    keys, outside dgvf/<swarm>/**, and the generated access control lets exactly those through
+    (a denied pose would leave every robot stopped)."""
+    env = run_env()
+    run = LiveRun([CIRCLE, "--plant", "external", "--secure", "--duration", "15", "--set", "plant.format=rmw_zenoh"],
+                  tmp_path, env)
+    try:
+        code, summary, _ = run.wait(180)
+    finally:
+        run.stop()
+    assert code == 0, (tmp_path / "launcher.err").read_text()
+    assert summary["status"] == "completed" and summary["safety"]["stopped_at_the_end"] == []
+    assert summary["converged_at"] is not None, summary["final"]
+    assert processes_with(env) == []

@@ -62,3 +62,29 @@ def test_access_control_denies_by_default_and_lets_each_identity_do_only_its_job
     assert f"{base}/command" in allowed("agent-2", "egress", "put")
     assert f"{base}/command" in allowed("launcher", "egress", "put")
     assert allowed("commander", "ingress", "query") == allowed("agent-2", "ingress", "query")[:1] == [f"{base}/config"]
+
+
+def test_ros2_formats_get_the_ros2_topics_keys_in_the_access_control():
+    """With plant.format = rmw_zenoh the pose and command travel on ROS 2 keys, outside
+    dgvf/<swarm>/**: agent-i may put only its robot's cmd_vel and hear only its robot's pose."""
+    from dgvf.runtime.robot_io import RobotIO
+
+    s = load("paper-experiment-circle", ["plant.kind=external", "plant.format=rmw_zenoh"])
+    acl = security.access_control(s)
+    rules = {r["id"]: r for r in acl["rules"]}
+    assert len(rules) == len(acl["rules"])
+    policy = {p["subjects"][0]: [rules[r] for r in p["rules"]] for p in acl["policies"]}
+
+    def allowed(identity, flow, message):
+        return {k for r in policy[identity] if flow in r["flows"] and message in r["messages"] for k in r["key_exprs"]}
+
+    io = [RobotIO(s, i) for i in range(s.count)]
+    assert io[2].cmd_key.startswith("0/robot2/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_")
+    assert io[2].cmd_key in allowed("agent-2", "ingress", "put")
+    assert io[1].cmd_key not in allowed("agent-2", "ingress", "put")
+    assert io[2].pose_key in allowed("agent-2", "ingress", "declare_subscriber")
+    assert io[1].pose_key not in allowed("agent-2", "ingress", "declare_subscriber")
+    assert {r.pose_key for r in io} <= allowed("plant", "ingress", "put")
+    assert {r.cmd_key for r in io} <= allowed("plant", "ingress", "declare_subscriber")
+    assert "@ros2_lv/0/**" in allowed("plant", "ingress", "liveliness_token")
+    assert io[0].pose_key in allowed("router", "ingress", "put")   # relayed between sites

@@ -17,6 +17,11 @@ certificate the swarm's CA signed (mutual TLS), and then lets each identity do o
 | commander  | command; queries config                            | the config reply                  |
 | plant      | robot/*/pose, robot/*/sensed, alive/plant          | robot/*/cmd, the epoch reply      |
 
+With `plant.format` a ROS 2 layout, a robot's pose and command keys are the ROS 2 topics' keys
+(dgvf.runtime.robot_io: rmw_zenoh's or zenoh-bridge-ros2dds's) instead of robot/i/{pose,cmd},
+and the plant identity (the stand-in, or a real robot's bridge presenting that certificate)
+also gets rmw_zenoh's graph (liveliness on ``@ros2_lv/<domain>/**``).
+
 Zenoh checks access control at the router, per message kind and direction: ``ingress`` is what
 a client sends in, ``egress`` what the router delivers to it. Hearing a key needs the ingress
 subscriber declaration and the egress delivery of the puts; and a declared publisher sends only
@@ -39,6 +44,7 @@ from pathlib import Path
 
 from dgvf.core.scenario.build import Scenario
 from dgvf.runtime.protocol import Keys
+from dgvf.runtime.robot_io import RobotIO
 
 CA_NAME = "dgvf swarm CA"
 ROLES = ("router", "launcher", "monitor", "target", "commander", "plant")
@@ -192,13 +198,16 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
     # the latest reconfiguration, asked by an agent at its start and by the commander
     config_client = [_rule("{}-config-ask", "ingress", ["query"], [k.config]),
                      _rule("{}-config-answer", "egress", ["reply", "declare_queryable"], [k.config])]
+    # the robots' pose and command keys, in the scenario's format
+    robots = [RobotIO(s, i) for i in range(s.count)]
+    ros = s.spec.plant.format != "dgvf"
     for i in range(s.count):
         me = agent_identity(i)
         hears = [k.coord(j) for j in s.graph.neighbours[i]] + [k.command]
         if target is not None:
             hears += [k.pose(target), k.leader(target)]
-        hears += [k.robot_pose(i), k.robot_sensed(i)]
-        mine = [f"dgvf/{s.name}/agent/{i}/**", k.robot_cmd(i)]
+        hears += [robots[i].pose_key, k.robot_sensed(i)]
+        mine = [f"dgvf/{s.name}/agent/{i}/**", robots[i].cmd_key]
         own = [*epoch_client, *config_client,
                _rule("{}-put", "ingress", ["put"], mine),
                _rule("{}-heard-by", "egress", ["declare_subscriber"], mine),
@@ -231,21 +240,27 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
     grant("commander", _rule("commander-put", "ingress", ["put"], [k.command]),
           _rule("commander-heard-by", "egress", ["declare_subscriber"], [k.command]),
           *({**r, "id": r["id"].format("commander")} for r in config_client))
+    poses = [r.pose_key for r in robots] if ros else [f"dgvf/{s.name}/robot/*/pose"]
+    commands = [r.cmd_key for r in robots] if ros else [f"dgvf/{s.name}/robot/*/cmd"]
+    sensed = [f"dgvf/{s.name}/robot/*/sensed"]
+    graph = [f"@ros2_lv/{s.spec.plant.domain_id}/**"] if ros else []
     grant("plant",
           *({**r, "id": r["id"].format("plant")} for r in epoch_client),
-          _rule("plant-put", "ingress", ["put"], [f"dgvf/{s.name}/robot/*/pose",
-                                                 f"dgvf/{s.name}/robot/*/sensed"]),
-          _rule("plant-heard-by", "egress", ["declare_subscriber"], [f"dgvf/{s.name}/robot/*/pose",
-                                                                    f"dgvf/{s.name}/robot/*/sensed"]),
+          _rule("plant-put", "ingress", ["put"], [*poses, *sensed]),
+          _rule("plant-heard-by", "egress", ["declare_subscriber"], [*poses, *sensed]),
           _rule("plant-alive", "ingress", ["liveliness_token"], [k.alive("plant", "plant")]),
-          _rule("plant-listen", "ingress", ["declare_subscriber"], [f"dgvf/{s.name}/robot/*/cmd"]),
-          _rule("plant-hear", "egress", ["put"], [f"dgvf/{s.name}/robot/*/cmd"]))
+          _rule("plant-listen", "ingress", ["declare_subscriber"], commands),
+          _rule("plant-hear", "egress", ["put"], commands),
+          *([_rule("plant-ros-graph-in", "ingress", ["liveliness_token", "declare_liveliness_subscriber",
+                                                     "liveliness_query"], graph),
+             _rule("plant-ros-graph-out", "egress", ["liveliness_token", "reply"], graph)] if ros else []))
     # Routers of other sites relay everything of the swarm in both directions.
     everything = ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
                   "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
+    relayed = [swarm, *(poses + commands + graph if ros else [])]
     for r in routers:
-        grant(r, _rule(f"{r}-relay-in", "ingress", everything, [swarm]),
-              _rule(f"{r}-relay-out", "egress", everything, [swarm]))
+        grant(r, _rule(f"{r}-relay-in", "ingress", everything, relayed),
+              _rule(f"{r}-relay-out", "egress", everything, relayed))
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
 
