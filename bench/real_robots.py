@@ -72,6 +72,11 @@ def case(name: str, spec: dict, duration: float | None, out: Path) -> dict:
             "died": summary["processes"]["died"]}
 
 
+def _num(x, fmt: str) -> str:
+    """A number of the summary, or n/a where no robot reported it."""
+    return "n/a" if x is None else format(x, fmt)
+
+
 def filter_cost(repeats: int = 5, calls: int = 20000) -> list[tuple[int, float]]:
     """Microseconds per filter call with k robots sensed around a robot heading into them."""
     import math
@@ -114,8 +119,8 @@ def main() -> None:
         for r in rows:
             conv = "never" if r["converged_at"] is None else f"{r['converged_at']:.2f}"
             closer = f"{r['samples_closer']} (D = {r['distance']:g} m)" if r["distance"] else "(no filter)"
-            print(f"| {r['case']} | {r['status']} | {conv} | {r['path']:.2e} | {r['coord']:.2e} "
-                  f"| {r['min_distance']:.3f} | {closer} | {r['filtered_ticks']} ({r['sidesteps']}) |")
+            print(f"| {r['case']} | {r['status']} | {conv} | {_num(r['path'], '.2e')} | {_num(r['coord'], '.2e')} "
+                  f"| {_num(r['min_distance'], '.3f')} | {closer} | {r['filtered_ticks']} ({r['sidesteps']}) |")
     print("\nCBF filter per call (median of 5 x 20000 calls):")
     for k, us in filter_cost():
         print(f"  {k} robots sensed: {us:.2f} us")

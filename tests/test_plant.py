@@ -42,3 +42,37 @@ def test_the_sensor_sees_the_robots_in_range_relative_to_the_robot():
     fleet = Fleet(s)
     poses = [((0.0, 0.0), 0.1), ((0.3, 0.4), 0.2), ((1.0, 0.0), 0.3), ((0.0, -0.2), 0.4), ((5.0, 5.0), 0.5)]
     assert fleet.sensed(0, poses) == [[0.3, 0.4, 0.2], [0.0, -0.2, 0.4]]
+
+
+def test_the_agent_predicts_its_robots_pose_from_the_commands_it_sent():
+    """The agent's prediction (agent/robot.py) of a pose measured 0.2 s ago, along the commands
+    sent since (30 ms latency, clipped as the robot clips them), lands where the plant put the robot."""
+    from collections import Counter
+
+    from dgvf.agent.robot import Robot as AgentRobot
+    from dgvf.core.limits import derive
+    from dgvf.runtime.protocol import Validator
+    from dgvf.runtime.robot_io import Pose
+
+    s = load("paper-experiment-circle", ["plant.kind=external", "plant.latency_ms=30"])
+    agent = AgentRobot(s, 0, derive(s), 0.1, Validator(), Counter())
+    agent.stopped = False
+    plant = Robot(2, unicycle=True, x=[0.1, -0.2], theta=0.3, v_max=0.2, omega_max=4.0, latency=0.03,
+                  command_timeout=0.3)
+
+    class Field:  # what the closed loop would ask: a turning, speeding-up robot (clipped at 0.2 m/s, 4 rad/s)
+        def command(self, t):
+            return (0.1 + t, 3.0 * math.sin(5 * t) + 2.0)
+
+    dt, measured = 1.0 / 300, None
+    for step in range(300):               # 1 s; commands at 30 Hz, the plant at 300 Hz
+        t = step * dt
+        if step % 10 == 0:
+            plant.command(t, agent.command(Field(), t))
+        if step == 240:                   # the pose the motion capture reports at t = 0.8 s
+            measured = Pose(t, 0.0, tuple(plant.x), plant.theta, 1, 1)
+        plant.step(t, dt)
+    agent.pose = measured
+    x, theta = agent.predicted(1.0)
+    assert math.dist(x, plant.x) < 1e-9 and theta == pytest.approx(plant.theta)
+    assert math.dist(measured.p, plant.x) > 0.03          # what not predicting would cost

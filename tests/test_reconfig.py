@@ -75,7 +75,8 @@ def test_only_the_formation_changes_live():
                           ("graph={type = \"complete\"}", "graph.type"),
                           ("groups[0].count=6", "groups"),
                           ("tolerances.coord=0.1", "tolerances.coord"),
-                          ("initial.w2=1.0", "initial.w2")]:
+                          ("initial.w2=1.0", "initial.w2"),
+                          ("groups[0].initial={w2 = 1.0}", "groups[0].initial")]:
         with pytest.raises(ScenarioError) as e:
             check_live(base, load(CIRCLE, [override]))
         assert e.value.key == key and "running fleet" in e.value.message

@@ -67,6 +67,14 @@ def check_live(old: Scenario, new: Scenario) -> None:
         if d is not None:
             refuse(d, "only the formation changes live (offsets, orbits, speeds, gains, groups); "
                       "the rest was fixed when the processes started")
+    # the initial conditions inside the live sections (a group's `initial`, a behaviour's w_k at
+    # t = 0) were used once, at the start
+    for section, field in (("groups", "initial"), ("behaviours", "initial")):
+        sa, sb = a.get(section) or [], b.get(section) or []
+        for j, (x, y) in enumerate(zip(sa, sb)):
+            d = _first_difference(x.get(field), y.get(field), f"{section}[{j}].{field}")
+            if d is not None:
+                refuse(d, "initial conditions were used at the start")
     if new.count != old.count:
         refuse("groups", f"{new.count} robots instead of {old.count}: the fleet's processes are started "
                          "by `dgvf run`; change the membership of groups, not their total")
