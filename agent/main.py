@@ -338,18 +338,19 @@ class Agent:
             self.sent += 1
             if k % self.telemetry_every == 0:
                 state = self.state_payload(k, t)
-        command = None
-        if robot is not None:  # a command every tick: the field's, or a stop
-            u = robot.command(self.loop, t, ready)
-            command = robot.io.encode_command(t, u)
-        if k % self.stats_every == 0:
-            stats = self.stats_payload(t)
+        start = self.loop.y
         if ready and not (robot is not None and robot.stopped):
             self.substeps = self.loop.advance(t, t + self.period)
             if self.loop.holding and now - self._guard_logged > GUARD_LOG_EVERY:
                 self._guard_logged = now
                 log(self.i, f"holding its last good state at t = {t:.2f} s: {self.loop.last_problem} "
                             f"({self.loop.guard_events} refused steps so far)")
+        command = None
+        if robot is not None:  # a command every tick: the loop's motion over this tick, or a stop
+            u = robot.command(self.loop, t, ready, start)
+            command = robot.io.encode_command(t, u)
+        if k % self.stats_every == 0:
+            stats = self.stats_payload(t)
         self.t_state = t + self.period        # a robot waiting to start stays where it is
         if self.state_file is not None:
             self.state_file.write(self.epoch, self.t_state, self.loop.y)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from dgvf.core.kinematics import move, saturate
+from dgvf.core.kinematics import command_between, move, saturate
 from dgvf.core.safety import SafetyFilter, point_to_unicycle, unicycle_point, unicycle_to_point
 from dgvf.core.scenario.build import Scenario
 from dgvf.runtime.admission import PoseAdmission
@@ -124,21 +124,30 @@ class Robot:
             x, theta = move(x, theta, u, t - s, self.unicycle)
         return x, theta
 
-    def command(self, loop, t: float, ready: bool = True) -> tuple[float, ...]:
-        """The command for the loop's state at time t (the predicted pose), filtered; zero when
-        the loop is not ready, the pose or sensing is stale or the field cannot be evaluated.
-        Every command is remembered as the robot will execute it, for ``predicted``."""
-        u = self._command(loop, t) if ready and not self.stopped else None
+    def command(self, loop, t: float, ready: bool, start: tuple) -> tuple[float, ...]:
+        """The command for the tick from t: the motion the closed loop made over it from
+        ``start`` (the predicted pose), filtered; zero when the loop is not ready, the pose or
+        sensing is stale or the field cannot be evaluated. Every command is remembered as the
+        robot will execute it, for ``predicted``."""
+        u = self._command(loop, t, start) if ready and not self.stopped else None
         if u is None:
             u = (0.0,) * self.io.command_size
         self.sent.append((t + self.latency, saturate(u, self.unicycle, self.v_max, self.omega_max, self.climb_max)))
         return u
 
-    def _command(self, loop, t: float) -> tuple[float, ...] | None:
-        u = loop.command(t)
+    def _command(self, loop, t: float, start: tuple) -> tuple[float, ...] | None:
+        # A robot holds a command for the whole tick: the field at the tick's start, held, leaves
+        # the continuous trajectory by about |x''| T^2 / 2 a tick (millimetres at metres per
+        # second). The loop has just integrated the field over the tick; the command that makes
+        # the same move lands the robot on that trajectory.
+        if loop.holding:     # the step was refused: the field where the robot is
+            u = loop.command(t)
+        else:
+            n, y = self.n, loop.y
+            u = command_between(start[:n], start[n], y[:n], y[n], self.period, self.unicycle)
         if u is None or self.filter is None:
             return u
-        return self._filter(u, loop.y, t)
+        return self._filter(u, start, t)
 
     def _filter(self, u: tuple[float, ...], y: tuple, t: float) -> tuple[float, ...]:
         t_sensed, others = self.sensed

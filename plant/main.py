@@ -8,7 +8,9 @@ robots within `safety.sensing_range`), on that robot's own keys, in the scenario
 `plant.format` (dgvf.runtime.robot_io). Robots do not stop existing when their agent does: a
 restarted agent finds its robot where it stopped.
 
-It ticks on the shared clock (the launcher's epoch, or --epoch) like the agents.
+It ticks on the shared clock (the launcher's epoch, or --epoch) like the agents. A command acts
+`plant.latency_ms` after its own time stamp (a ROS 2 Twist has none: after its arrival), so the
+latency a robot shows is the scenario's, not the plant's own polling period.
 """
 
 from __future__ import annotations
@@ -73,9 +75,12 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
             for i, sub in enumerate(cmds):
                 while (sample := sub.try_recv()) is not None:
                     cmd = io[i].decode_command(sample.payload.to_bytes(), validator, t)
-                    if cmd is None or cmd.t_sim > t + lead:
+                    robot = fleet.robots[i]
+                    if cmd is None or cmd.t_sim > t + lead or cmd.t_sim <= robot.last_command:
                         continue
-                    fleet.robots[i].command(t, cmd.u)
+                    # the latency counts from the command's own time, whatever this loop's rate:
+                    # a robot polled at 25 Hz must not add 40 ms of its own
+                    robot.command(min(cmd.t_sim, t), cmd.u)
             fleet.step(t_prev, t - t_prev)
             t_prev = t
             poses = [fleet.measured(i) for i in range(s.count)]

@@ -1,6 +1,6 @@
 """The robots a plant simulates: their dynamics driven by commands, as real hardware would move.
 
-Each robot applies a command ``latency`` seconds after it arrives (actuation latency), saturated
+Each robot applies a command ``latency`` seconds after its time (actuation latency), saturated
 to its model's limits (v_max, omega_max, climb_max of the scenario's [robot]), and stops when no
 command has arrived for ``command_timeout`` (a real robot's watchdog). A unicycle moves on the
 exact arc of constant (v, omega) over a step; a single integrator in a straight line. Measured
@@ -46,14 +46,19 @@ class Robot:
         self.queue.append((t + self.latency, self.saturate(u)))
 
     def step(self, t: float, dt: float) -> None:
-        """Move from t to t + dt."""
-        while self.queue and self.queue[0][0] <= t:
-            self.u = self.queue.popleft()[1]
-        self.stopped = t - self.last_command > self.command_timeout or not self.u
-        if self.stopped:
-            return
-        x, self.theta = move(tuple(self.x), self.theta, self.u, dt, self.unicycle)
-        self.x[:] = x
+        """Move from t to t + dt, each command from the moment it acts (within the step too)."""
+        end = t + dt
+        while True:
+            while self.queue and self.queue[0][0] <= t + 1e-12:
+                self.u = self.queue.popleft()[1]
+            until = min(end, self.queue[0][0]) if self.queue else end
+            self.stopped = t - self.last_command > self.command_timeout or not self.u
+            if not self.stopped and until > t:
+                x, self.theta = move(tuple(self.x), self.theta, self.u, until - t, self.unicycle)
+                self.x[:] = x
+            if until >= end:
+                return
+            t = until
 
 
 class Fleet:

@@ -61,6 +61,8 @@ def test_the_agent_predicts_its_robots_pose_from_the_commands_it_sent():
                   command_timeout=0.3)
 
     class Field:  # what the closed loop would ask: a turning, speeding-up robot (clipped at 0.2 m/s, 4 rad/s)
+        holding = True  # (its commands come from command(t), as when the loop holds)
+
         def command(self, t):
             return (0.1 + t, 3.0 * math.sin(5 * t) + 2.0)
 
@@ -68,7 +70,7 @@ def test_the_agent_predicts_its_robots_pose_from_the_commands_it_sent():
     for step in range(300):               # 1 s; commands at 30 Hz, the plant at 300 Hz
         t = step * dt
         if step % 10 == 0:
-            plant.command(t, agent.command(Field(), t))
+            plant.command(t, agent.command(Field(), t, True, None))
         if step == 240:                   # the pose the motion capture reports at t = 0.8 s
             measured = Pose(t, 0.0, tuple(plant.x), plant.theta, 1, 1)
         plant.step(t, dt)

@@ -43,3 +43,19 @@ def move(x: tuple[float, ...], theta: float, u: tuple[float, ...], dt: float,
     th = theta + w * dt
     th = math.atan2(math.sin(th), math.cos(th))
     return ((px, py, x[2] + u[2] * dt) if len(x) == 3 else (px, py)), th
+
+
+def command_between(x0: tuple[float, ...], theta0: float, x1: tuple[float, ...], theta1: float, dt: float,
+                    unicycle: bool) -> tuple[float, ...]:
+    """The command that, held for dt, moves a robot from (x0, theta0) to (x1, theta1): exactly for
+    a single integrator; for a unicycle the arc that turns by theta1 - theta0 with the chord's
+    length along its mid-heading (the end position exactly when the chord lies on that heading)."""
+    if not unicycle:
+        return tuple((b - a) / dt for a, b in zip(x0, x1, strict=True))
+    turn = math.remainder(theta1 - theta0, 2 * math.pi)
+    mid = theta0 + 0.5 * turn
+    chord = (x1[0] - x0[0]) * math.cos(mid) + (x1[1] - x0[1]) * math.sin(mid)
+    half = 0.5 * turn
+    v = chord / dt * (half / math.sin(half) if abs(half) > 1e-9 else 1.0)
+    out = (v, turn / dt)
+    return (*out, (x1[2] - x0[2]) / dt) if len(x0) == 3 else out
