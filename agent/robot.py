@@ -52,7 +52,7 @@ class Robot:
         self.v_max = model.v_max
         self.omega_max = getattr(model, "omega_max", math.inf)
         self.climb_max = getattr(model, "climb_max", math.inf)
-        self.sent = deque(maxlen=HISTORY)   # (t_acts, u as the robot executes it)
+        self.history = deque(maxlen=HISTORY)   # the commands sent: (t_acts, u as the robot executes it)
         self.pose = None            # the newest admitted pose (robot_io.Pose)
         self.sensed = None          # (t_sim, others) from the robot's sensor
         self.filter = None
@@ -111,7 +111,7 @@ class Robot:
         """The measured pose moved to time t along the commands in force since it was taken."""
         x, theta, s = self.pose.p, self.pose.theta, self.pose.t_sim
         u = None
-        for t_acts, uc in self.sent:
+        for t_acts, uc in self.history:
             if t_acts <= s:
                 u = uc
                 continue
@@ -132,7 +132,7 @@ class Robot:
         u = self._command(loop, t, start) if ready and not self.stopped else None
         if u is None:
             u = (0.0,) * self.io.command_size
-        self.sent.append((t + self.latency, saturate(u, self.unicycle, self.v_max, self.omega_max, self.climb_max)))
+        self.history.append((t + self.latency, saturate(u, self.unicycle, self.v_max, self.omega_max, self.climb_max)))
         return u
 
     def _command(self, loop, t: float, start: tuple) -> tuple[float, ...] | None:
