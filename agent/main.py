@@ -47,6 +47,7 @@ from .neighbours import Link, NeighbourTable
 from .plant import ClosedLoop
 from .resume import StateFile
 from .robot import Robot
+from .trigger import EventTrigger
 
 # Ring sizes: a neighbour sends one message per tick, the target rate / tick rate per tick.
 COORD_RING = 8
@@ -86,6 +87,10 @@ class Agent:
         # a neighbour's tick may run ahead of ours by a period, its clock by the allowed skew
         lead = 2 * self.period + limits.clock_skew * time_scale
         gap_limit = max(1, math.ceil(net.neighbour_timeout * net.rate_hz))
+        # on events a sender may skip many ticks, so a gap of a few numbers can also be an outage:
+        # missing numbers are losses only within a silence the timeout tolerates (agent/neighbours.py)
+        event = net.trigger == "event"
+        silence = net.neighbour_timeout if event else None
         self.rejected: Counter[str] = Counter()   # every input dropped, by reason
         self.validator = protocol.Validator()
         self.validator.rejected = self.rejected
@@ -98,7 +103,7 @@ class Agent:
             imp = LinkImpairment(spec, seed, i, j, time_scale) if spec.active else None
             ref = s.references(j)
             self.links.append(Link(j, ref, CoordAdmission(limits, speeds, ref, lead, self.period), imp,
-                                   loss_gap_limit=gap_limit,
+                                   loss_gap_limit=gap_limit, loss_silence=silence,
                                    schedule=LinkSchedule(ws, i, j, seed, time_scale, network=not external_faults),
                                    rejected=self.rejected))
         # a pinned target: the directed edge from its own parameter w1_L(t), heard like a neighbour
@@ -110,6 +115,8 @@ class Agent:
                                     None, loss_gap_limit=gap_limit, rejected=self.rejected)
         self.table = NeighbourTable(self.links, speeds, net.neighbour_timeout, net.prediction == "nominal",
                                     self.period)
+        # network.trigger = "event": publish w only when the neighbours' prediction of it is off
+        self.trigger = EventTrigger(net.event, self.period, net.prediction == "nominal") if event else None
         self.estimator = None
         self.target_admission = None
         self.target_cuts = [] if external_faults else target_cuts(ws, i)
@@ -262,6 +269,8 @@ class Agent:
         self.table.speeds = speeds
         self.loop.reconfigure(new, self.i, self.phase, self.limits)
         self.s = new
+        if self.trigger is not None:  # the receivers now predict with the new speeds: tell them at once
+            self.trigger.reset()
         log(self.i, f"reconfiguration {msg.seq} applied at t = {t:.3f} s (tick {k}): "
                     f"{'; '.join(live.describe(old, new))}")
 
@@ -334,10 +343,13 @@ class Agent:
         if ready:
             if robot is None and self.t_state < t - 1e-12:     # catch up over skipped ticks
                 self.loop.advance(self.t_state, t)
-            coord = self.coord_payload(t)
-            self.sent += 1
+            if self.trigger is None or self.trigger.due(t, self.loop.y[self.n + 1:], self.table.speeds):
+                coord = self.coord_payload(t)
+                self.sent += 1
             if k % self.telemetry_every == 0:
                 state = self.state_payload(k, t)
+        elif self.trigger is not None:  # silent meanwhile: the receivers' last sample has lapsed
+            self.trigger.reset()
         start = self.loop.y
         if ready and not (robot is not None and robot.stopped):
             self.substeps = self.loop.advance(t, t + self.period)
@@ -391,7 +403,8 @@ class Agent:
             k += 1
         log(self.i, f"stopping ({stop.reason}) after {self.ticks} ticks, {self.late} late, "
                     f"{self.skipped} skipped; {self.loop.guard_events} refused steps; "
-                    f"dropped: {dict(self.rejected) or 'nothing'}")
+                    f"dropped: {dict(self.rejected) or 'nothing'}"
+                    + (f"; sent {self.sent} ({dict(self.trigger.why)})" if self.trigger is not None else ""))
 
 
 def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,

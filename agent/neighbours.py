@@ -31,13 +31,17 @@ class Link:
 
     def __init__(self, sender: int, ref: tuple[float, ...], admission: CoordAdmission,
                  impairment: LinkImpairment | None, loss_gap_limit: int,
-                 schedule: LinkSchedule | None = None, rejected: Counter | None = None):
+                 schedule: LinkSchedule | None = None, rejected: Counter | None = None,
+                 loss_silence: float | None = None):
         self.sender = sender
         self.ref = ref                      # the neighbour's reference offsets w*_j
         self.admission = admission
         self.impairment = impairment
         self.schedule = schedule if schedule is not None and not schedule.empty else None
         self.loss_gap_limit = loss_gap_limit
+        # with an event trigger (None: periodic): the longest silence (s) whose missing numbers are
+        # losses; a sender quiet on events may skip few numbers over a long outage
+        self.loss_silence = loss_silence
         self.reasons = rejected if rejected is not None else Counter()  # shared by the agent's inputs
         self.value: Coord | None = None     # the sample in use
         self._pending: list = []            # (release wall time, order, Coord)
@@ -61,7 +65,8 @@ class Link:
         self.received += 1
         if previous is not None:
             gap = msg.seq - previous[1] - 1
-            if 0 < gap <= self.loss_gap_limit:  # longer silences are outages, not losses
+            if 0 < gap <= self.loss_gap_limit and (  # longer silences are outages, not losses
+                    self.loss_silence is None or msg.t_sim - previous[2] <= self.loss_silence):
                 self.lost += gap
         impairment = self.impairment
         if self.schedule is not None:

@@ -351,9 +351,10 @@ class Observer:
         reasons: Counter[str] = Counter()
         latency = protocol.empty_histogram()
         age = protocol.empty_age_histogram()
-        links = {}
+        links, agents = {}, {}
         for i, st in sorted(self.stats.items()):
             sent += st.sent
+            agents[str(i)] = {"ticks": st.ticks, "sent": st.sent}  # this incarnation's, cumulative
             ticks += st.ticks
             late += st.late_ticks
             skipped += st.skipped_ticks
@@ -386,6 +387,7 @@ class Observer:
             "safety_filter": {"ticks_changed": filtered, "sidesteps": sidesteps},
             "rejected_at_monitor": dict(self.validator.rejected),
             "links": links,
+            "agents": agents,
         }
 
     def _age_quantiles(self, hist: list[int]) -> dict:

@@ -91,11 +91,12 @@ class CoordAdmission:
                     return "unreachable"
         return None
 
-    def admit(self, msg) -> tuple[int, int] | None:
-        """Remember an admitted message; returns (incarnation, previous seq) when it has one."""
+    def admit(self, msg) -> tuple[int, int, float] | None:
+        """Remember an admitted message; returns (incarnation, previous seq, previous t_sim) when
+        it has one."""
         last = self.seen.get(msg.inc)
         self.seen.remember(msg.inc, (msg.seq, msg.t_sim, tuple(msg.w)))
-        return None if last is None else (msg.inc, last[0])
+        return None if last is None else (msg.inc, last[0], last[1])
 
 
 class PoseAdmission:

@@ -397,6 +397,7 @@ class _Builder:
         self._check_initial(scenario)
         self._check_faults(total)
         self._check_limits()
+        self._check_network()
         if spec.target is not None:
             _ = scenario.target_motion  # builds and checks the motion (and reads a replay file)
             scenario.leader = self._leader(scenario)
@@ -686,6 +687,20 @@ class _Builder:
                     self.fail(key, "a target blackout needs a [target]")
             elif hasattr(e, "robots"):
                 ids(e.robots, f"{key}.robots")
+
+    def _check_network(self):
+        net = self.spec.network
+        if net.trigger != "event":
+            return  # the event keys are not used
+        ev, T = net.event, 1.0 / net.rate_hz
+        if ev.heartbeat < T - 1e-12:
+            self.fail("network.event.heartbeat", f"{ev.heartbeat:g} s is shorter than a tick "
+                      f"(1 / rate_hz = {T:g} s): an agent cannot publish more often than it ticks")
+        if net.neighbour_timeout <= ev.heartbeat:
+            self.fail("network.neighbour_timeout", f"{net.neighbour_timeout:g} s is not longer than "
+                      f"network.event.heartbeat = {ev.heartbeat:g} s: with trigger = event a quiet "
+                      "neighbour speaks only every heartbeat, so it would leave the consensus sum "
+                      "between heartbeats")
 
     def _check_limits(self):
         lim = self.spec.limits

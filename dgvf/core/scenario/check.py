@@ -12,7 +12,10 @@ The estimates follow from the field's structure (dgvf.core.field), for m behavio
 - neighbour values: each agent integrates its own state continuously and holds its neighbours'
   last values, so only neighbour terms are delayed; consensus then tolerates any constant delay
   given a spanning tree (Atay 2013), but holding a value of age tau biases the offsets by about
-  w*' tau unless the agent predicts it (network.prediction = "nominal").
+  w*' tau unless the agent predicts it (network.prediction = "nominal");
+- event-triggered coordination (network.trigger = "event"): each receiver's prediction of a
+  neighbour is off by at most the threshold e (``_trigger_gain`` turns that into a bound on the
+  coordination error).
 """
 
 from __future__ import annotations
@@ -45,6 +48,29 @@ def _pinned_rate(s: Scenario) -> float:
     H = np.diag([1.0 if s.leader.hears(i) else 0.0 for i in range(s.count)])
     ev = np.linalg.eigvals(s.kc[0] * s.graph.laplacian() + s.leader.kc * H)
     return float(ev.real.min())
+
+
+def _trigger_gain(s: Scenario) -> float:
+    """The coordination error (max over edges |w_a - w_b - Delta_ab|) that a prediction error of
+    up to 1 in every neighbour value every robot uses can hold up, at worst, for any coordinate.
+
+    Why: on the path, with x_i = w_i - w*_i - w*' t and receiver i using w_j + e_ij for each
+    neighbour j, the consensus is x' = -c (L x - b), b_i = sum_j e_ij, c = kc / (1 + |f'|^2). For
+    constant errors it settles where L x = b - (l^T b) 1 (l: L's left null vector, l^T 1 = 1; the
+    fleet drifts together at c l^T b, which moves no edge), so x = L^+ (I - 1 l^T) b = M b, and
+    with |e_ij| <= e the worst edge error is e max_(a,b) sum_i |M_ai - M_bi| d_i (each b_i is a
+    sum of d_i errors of free signs). Neither c nor the path enters: gain and slowdown cancel. A
+    pinned target adds kc_L/kc1 H to w1's L, which only makes M smaller, so the unpinned M is the
+    bound for every coordinate. The trigger keeps |e_ij| below c0 + c1 exp(-alpha t); errors that
+    change sign over time average out, so this static worst case is a conservative estimate.
+    """
+    L = s.graph.laplacian()
+    w, v = np.linalg.eig(L.T)
+    ell = np.real(v[:, np.argmin(np.abs(w))])
+    ell = ell / ell.sum()
+    M = np.linalg.pinv(L) @ (np.eye(s.count) - np.outer(np.ones(s.count), ell))
+    d = np.diag(L)
+    return max(float(np.abs(M[a] - M[b]) @ d) for a, b in s.graph.edges)
 
 
 def analyse(s: Scenario) -> Report:
@@ -129,8 +155,11 @@ def analyse(s: Scenario) -> Report:
     note = ("predicted to the present (nominal), so the drift is compensated"
             if net.prediction == "nominal"
             else f"held: expect a bias of ~{drift * age:.2g} in the offsets")
-    r.facts.append(("network", f"{net.rate_hz:g} Hz; neighbour values are ~{age * 1e3:.0f} ms "
-                    f"old on average, {note}"))
+    if net.trigger == "event":
+        _event(s, r)
+    else:
+        r.facts.append(("network", f"{net.rate_hz:g} Hz; neighbour values are ~{age * 1e3:.0f} ms "
+                        f"old on average, {note}"))
     if net.prediction == "none" and drift * age > spec.tolerances.coord:
         r.warnings.append(f"network.prediction = none holds neighbour values ~{age * 1e3:.0f} "
                           f"ms old: a bias of ~{drift * age:.2g} exceeds tolerances.coord = "
@@ -186,6 +215,34 @@ def _safety(s: Scenario, r: Report) -> None:
         r.warnings.append(f"the safety filter caps speeds at {cap:.3g} m/s (safety.sensing_range "
                           f"{safety.sensing_range:g} m over a {horizon * 1e3:.0f} ms horizon), below the robots' "
                           f"v_max in {', '.join(slow)}: a longer range or a faster rate lets them go faster")
+
+
+def _event(s: Scenario, r: Report) -> None:
+    net, spec = s.spec.network, s.spec
+    ev, T, tol = net.event, 1.0 / net.rate_hz, spec.tolerances.coord
+    end = ev.c0 + ev.c1 * math.exp(-ev.alpha * spec.duration)
+    gain = _trigger_gain(s) if s.count <= 1000 else math.nan
+    r.facts.append(("network", f"{net.rate_hz:g} Hz ticks, w published on events: when the "
+                    f"neighbours' prediction is off by more than {ev.c0:g} + {ev.c1:g} exp(-{ev.alpha:g} t) "
+                    f"({end:.3g} at the end of the run), and at least every {ev.heartbeat:g} s; "
+                    f"neighbour values are up to ~{(ev.heartbeat + T) * 1e3:.0f} ms old, predicted to the "
+                    f"present; a prediction error e in every neighbour value holds the coordination error "
+                    f"at up to {gain:.3g} e on this graph"))
+    if net.prediction == "none":
+        r.warnings.append("network.trigger = event with network.prediction = none: a held value drifts "
+                          "from the sender's by w*' per second, so every agent publishes about every "
+                          f"{ev.c0:g} / |w*'| s; use prediction = nominal")
+    if net.neighbour_timeout < ev.heartbeat + 2.5 * T:
+        r.warnings.append(f"network.neighbour_timeout = {net.neighbour_timeout:g} s is under a heartbeat "
+                          f"({ev.heartbeat:g} s) plus 2.5 periods: one late heartbeat drops a neighbour")
+    if math.isfinite(gain):
+        if gain * end > tol:
+            r.warnings.append(
+                f"the event threshold at the end of the run, network.event.c0 + c1 exp(-alpha duration) "
+                f"= {end:.3g}, is too large for tolerances.coord = {tol:g}: a prediction error that "
+                f"large in every neighbour value can hold the coordination error at up to "
+                f"{gain:.3g} x {end:.3g} = {gain * end:.3g} on this graph (keep c0 below "
+                f"{tol / gain:.2g})")
 
 
 def _reached(count: int, links: set[tuple[int, int]]) -> list[int]:

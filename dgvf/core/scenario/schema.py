@@ -319,11 +319,26 @@ class Target(_Strict, kw_only=True):
 
 # --- runtime -------------------------------------------------------------------------------------
 
+class EventTrigger(_Strict, kw_only=True):
+    """network.trigger = "event": an agent publishes w when what its neighbours predict of it is
+    off by more than c0 + c1 exp(-alpha t) in some coordinate, and at least every heartbeat."""
+
+    # Defaults tuned on paper-formation and paper-experiment-circle (docs/performance.md); c0 is
+    # kept under tolerances.coord / 9 for paper-formation's graph (`dgvf check`), the heartbeat
+    # well inside the default neighbour_timeout with 100 ms of delay.
+    c0: NonNegative = 1e-4         # the threshold's constant part (units of w)
+    c1: NonNegative = 0.5          # its decaying part at t = 0
+    alpha: Positive = 0.35         # 1/s, how fast that part decays
+    heartbeat: Positive = 0.35     # s, the longest silence of a live agent
+
+
 class Network(_Strict, kw_only=True):
     rate_hz: Annotated[float, Meta(gt=0, le=1000)] = 25.0      # agent loop, coordination messages
     telemetry_hz: Annotated[float, Meta(gt=0, le=1000)] = 5.0  # state messages for the monitor
     neighbour_timeout: Positive = 0.5      # s; a silent neighbour leaves the consensus sum
     prediction: Literal["nominal", "none"] = "nominal"  # w_j + w*' (t - t_j), or hold
+    trigger: Literal["periodic", "event"] = "periodic"  # publish w every tick, or on events
+    event: EventTrigger = msgspec.field(default_factory=EventTrigger)
 
 
 class Plant(_Strict, kw_only=True):
