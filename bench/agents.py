@@ -1,13 +1,16 @@
 """dgvf's agent processes on this machine against bare zenoh-python agents, in one run.
 
     python bench/agents.py [--sizes 10 20 40 82] [--rates 25 50] [--window 15] [--rounds 2]
-                           [--no-formation] [--set KEY=VALUE ...]
+                           [--no-formation] [--set KEY=VALUE ...] [--trigger periodic|event]
+                           [--formation-rate 25] [--no-bare]
 
 For each fleet size N and rate, alternately (``--rounds`` times; medians are reported):
 - bare: N bench/bare_agent.py processes (put 32 bytes, poll two ring neighbours) and a router;
 - dgvf: N `dgvf agent` processes of bench/ring-fleet.toml (a ring, so two neighbours too), a
   router, and `dgvf monitor` (summary only);
-and finally paper-formation's 82 agents (a circulant graph, four neighbours each) at 25 Hz.
+and finally paper-formation's 82 agents (a circulant graph, four neighbours each) at 25 Hz
+(``--formation-rate``). ``--trigger event`` runs every dgvf fleet with network.trigger = event
+(docs/runtime.md); ``--no-bare`` leaves the bare agents out (their columns read "-").
 
 Measured over a steady window after a warm-up: the machine's busy fraction from /proc/stat
 deltas without steal time (docs/performance.md says why both are read); the agents' CPU per tick from the scheduler's
@@ -195,14 +198,16 @@ def run_dgvf(n: int, rate: float, warmup: float, seconds: float, tmp: Path, scen
             "on_time": m["ticks"]["on_time_pct"], "skipped": m["ticks"]["skipped"],
             "age_p50": m["information_age_ms"]["p50"], "age_p99": m["information_age_ms"]["p99"],
             "rss": rss, "pss": pss, "late_starts": len(late_starts),
-            "path_error": data["final"]["path_error_max"]}
+            "path_error": data["final"]["path_error_max"],
+            "sent_per_s": m["sent"] / n / max(data["sim_time"], 1e-9)}  # coordination messages per agent
 
 
 def print_header() -> None:
     print("| N | rate | machine busy: bare / dgvf | agent ms CPU/tick (scheduler): bare / dgvf | ratio | "
           "ms CPU/tick (/proc/stat): bare / dgvf agents | on time: bare / dgvf | "
-          "age p50/p99 (ms): bare / dgvf | RSS / PSS per agent (MB): bare / dgvf |", flush=True)
-    print("|---|---|---|---|---|---|---|---|---|", flush=True)
+          "age p50/p99 (ms): bare / dgvf | RSS / PSS per agent (MB): bare / dgvf | dgvf messages per agent per s |",
+          flush=True)
+    print("|---|---|---|---|---|---|---|---|---|---|", flush=True)
 
 
 def main() -> None:
@@ -215,38 +220,58 @@ def main() -> None:
     ap.add_argument("--no-formation", action="store_true")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a scenario override for the dgvf runs (repeatable), e.g. network.telemetry_hz=0.5")
+    ap.add_argument("--trigger", choices=["periodic", "event"], default="periodic",
+                    help="network.trigger of every dgvf run (the ring fleets and the formation)")
+    ap.add_argument("--formation-rate", type=float, default=25.0, help="paper-formation's rate (Hz)")
+    ap.add_argument("--no-bare", action="store_true", help="dgvf fleets only")
     args = ap.parse_args()
+    trigger = [f"network.trigger={args.trigger}"]
     tmp = Path(tempfile.mkdtemp(prefix="dgvf-bench-"))
     print(f"# {os.cpu_count()} cores; window {args.window:g} s after {args.warmup:g} s warm-up; "
-          f"machine busy from /proc/stat; logs in {tmp}", flush=True)
+          f"machine busy from /proc/stat; trigger {args.trigger}; logs in {tmp}", flush=True)
     if args.sizes:
         print_header()
     ring = str(HERE / "ring-fleet.toml")
     def median(runs):
+        if not runs:
+            return None
         return {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+
+    def bare_cols(b, d):
+        if b is None:
+            return [f"- / {100 * d['busy']:.0f} %", f"- / {d['sched_ms_per_tick']:.3f}", "-",
+                    f"- / {d['agents_ms_per_tick']:.3f}", f"- / {d['on_time']:.2f} %",
+                    f"- / {d['age_p50']:.0f}/{d['age_p99']:.0f}", f"- / {d['rss']:.1f}/{d['pss']:.1f}"]
+        return [f"{100 * b['busy']:.0f} % / {100 * d['busy']:.0f} %",
+                f"{b['sched_ms_per_tick']:.3f} / {d['sched_ms_per_tick']:.3f}",
+                f"{d['sched_ms_per_tick'] / b['sched_ms_per_tick']:.2f}",
+                f"{b['ms_per_tick']:.3f} / {d['agents_ms_per_tick']:.3f}",
+                f"{b['on_time']:.2f} % / {d['on_time']:.2f} %",
+                f"{b['age_p50']:.0f}/{b['age_p99']:.0f} / {d['age_p50']:.0f}/{d['age_p99']:.0f}",
+                f"{b['rss']:.1f}/{b['pss']:.1f} / {d['rss']:.1f}/{d['pss']:.1f}"]
 
     for rate in args.rates:
         for n in args.sizes:
             bares, dgvfs = [], []
             for _ in range(args.rounds):  # alternate, so drifts in the machine's load hit both
-                bares.append(run_bare(n, rate, args.warmup, args.window, tmp))
-                dgvfs.append(run_dgvf(n, rate, args.warmup, args.window, tmp, ring, [f"groups[0].count={n}", *args.set]))
+                if not args.no_bare:
+                    bares.append(run_bare(n, rate, args.warmup, args.window, tmp))
+                dgvfs.append(run_dgvf(n, rate, args.warmup, args.window, tmp, ring,
+                                      [f"groups[0].count={n}", *trigger, *args.set]))
             b, d = median(bares), median(dgvfs)
-            print(f"| {n} | {rate:g} Hz | {100 * b['busy']:.0f} % / {100 * d['busy']:.0f} % | "
-                  f"{b['sched_ms_per_tick']:.3f} / {d['sched_ms_per_tick']:.3f} | "
-                  f"{d['sched_ms_per_tick'] / b['sched_ms_per_tick']:.2f} | "
-                  f"{b['ms_per_tick']:.3f} / {d['agents_ms_per_tick']:.3f} | "
-                  f"{b['on_time']:.2f} % / {d['on_time']:.2f} % | "
-                  f"{b['age_p50']:.0f}/{b['age_p99']:.0f} / {d['age_p50']:.0f}/{d['age_p99']:.0f} | "
-                  f"{b['rss']:.1f}/{b['pss']:.1f} / {d['rss']:.1f}/{d['pss']:.1f} |", flush=True)
+            print(f"| {n} | {rate:g} Hz | " + " | ".join(bare_cols(b, d)) + f" | {d['sent_per_s']:.2f} |", flush=True)
     if not args.no_formation:
-        d = run_dgvf(82, 25.0, args.warmup, args.window, tmp, "paper-formation", [])
-        print(f"\npaper-formation, 82 agents (4 neighbours each) at 25 Hz: machine busy {100 * d['busy']:.0f} %, "
+        rate = args.formation_rate
+        d = run_dgvf(82, rate, args.warmup, args.window, tmp, "paper-formation",
+                     trigger if args.trigger != "periodic" else [])
+        print(f"\npaper-formation, 82 agents (4 neighbours each) at {rate:g} Hz, trigger {args.trigger}: "
+              f"machine busy {100 * d['busy']:.0f} %, "
               f"{d['sched_ms_per_tick']:.3f} ms CPU per agent tick by the scheduler "
               f"({d['agents_ms_per_tick']:.3f} from /proc/stat without the monitor), "
               f"ticks on time {d['on_time']:.2f} % ({d['skipped']} skipped), information age p50 {d['age_p50']:.0f} ms, "
               f"p99 {d['age_p99']:.0f} ms, RSS / PSS per agent {d['rss']:.1f} / {d['pss']:.1f} MB, "
-              f"final path error {d['path_error']:.2e} m, {d['late_starts']} agents started after the epoch", flush=True)
+              f"final path error {d['path_error']:.2e} m, {d['late_starts']} agents started after the epoch, "
+              f"{d['sent_per_s']:.2f} coordination messages per agent per s", flush=True)
 
 
 if __name__ == "__main__":
