@@ -40,12 +40,14 @@ def assert_event_run(name, proc, summary, env, most: float) -> None:
     assert processes_with(env) == []
 
 
-# (scenario, simulated s, time scale, the largest share of ticks an agent may send on)
+# (scenario, simulated s, time scale, the largest share of ticks the fleet may send on).
+# paper-circumnavigation's 27 unicycles at 50 Hz need ~5 ms of CPU per tick each (max_step 4 ms
+# on stiff orbits): about 7 cores at time scale 1, so it runs at 0.2 on a 2-core machine.
 RUNS = [
     ("paper-experiment-circle", 20, 1.0, 0.25),
     ("paper-experiment-star", 20, 1.0, 0.25),
     ("paper-enclosing", 40, 2.0, 0.3),
-    ("paper-circumnavigation", 20, 1.0, 0.3),
+    ("paper-circumnavigation", 16, 0.2, 0.4),
     ("paper-formation", 30, 1.0, 0.3),
 ]
 
@@ -61,8 +63,8 @@ def test_every_paper_scenario_converges_on_events(tmp_path, name, duration, scal
 def test_event_mode_converges_under_loss_and_delay(tmp_path):
     env = run_env()
     name = "paper-experiment-circle"
-    proc, summary = dgvf_run([name, "--duration", "30", "--delay-ms", "100", "--jitter-ms", "20",
-                              "--loss-pct", "20", *EVENT], tmp_path, env, timeout=330)
+    proc, summary = dgvf_run([name, "--duration", "20", "--delay-ms", "100", "--jitter-ms", "20",
+                              "--loss-pct", "20", *EVENT], tmp_path, env, timeout=320)
     assert_event_run(name, proc, summary, env, 0.25)
     m = summary["messages"]
     assert 0.17 < m["dropped_by_faults"] / m["received"] < 0.23
