@@ -48,7 +48,7 @@ RUNS = [
     ("paper-experiment-star", 20, 1.0, 0.25),
     ("paper-enclosing", 40, 2.0, 0.3),
     ("paper-circumnavigation", 16, 0.2, 0.4),
-    ("paper-formation", 30, 1.0, 0.3),
+    ("paper-formation", 30, 1.0, 0.4),   # most events come in the first 30 s (17 % over 60 s)
 ]
 
 
