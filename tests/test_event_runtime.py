@@ -42,13 +42,14 @@ def assert_event_run(name, proc, summary, env, most: float) -> None:
 
 # (scenario, simulated s, time scale, the largest share of ticks the fleet may send on).
 # paper-circumnavigation's 27 unicycles at 50 Hz need ~5 ms of CPU per tick each (max_step 4 ms
-# on stiff orbits): about 7 cores at time scale 1, so it runs at 0.2 on a 2-core machine.
+# on stiff orbits): about 7 cores at time scale 1, so it runs at 0.1 on a 2-core machine (0.2
+# skipped most ticks while other tests shared the machine).
 RUNS = [
     ("paper-experiment-circle", 20, 1.0, 0.25),
     ("paper-experiment-star", 20, 1.0, 0.25),
     ("paper-enclosing", 40, 2.0, 0.3),
-    ("paper-circumnavigation", 16, 0.2, 0.4),
-    ("paper-formation", 30, 1.0, 0.4),   # most events come in the first 30 s (17 % over 60 s)
+    ("paper-circumnavigation", 16, 0.1, 0.4),
+    ("paper-formation", 40, 1.0, 0.4),   # converges at ~27 s; most events come before (17 % over 60 s)
 ]
 
 
@@ -67,7 +68,8 @@ def test_event_mode_converges_under_loss_and_delay(tmp_path):
                               "--loss-pct", "20", *EVENT], tmp_path, env, timeout=320)
     assert_event_run(name, proc, summary, env, 0.25)
     m = summary["messages"]
-    assert 0.17 < m["dropped_by_faults"] / m["received"] < 0.23
+    # ~600 messages arrive (periodic: ~9000), so 20 % loss reads 20 +- 5 % at three sigma
+    assert 0.12 < m["dropped_by_faults"] / m["received"] < 0.28
     # information age: how long a receiver has predicted a neighbour without news; with a
     # heartbeat of 0.35 s, 100 +- 20 ms of delay and lost heartbeats it stays under the timeout
     assert 100.0 <= m["information_age_ms"]["p50"] <= 400.0
