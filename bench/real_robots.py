@@ -1,6 +1,6 @@
 """The real-robot shape, measured: external plant against internal, and the safety filter.
 
-    python bench/real_robots.py [--only NAME ...] [--filter-cost-only]
+    python bench/real_robots.py [--only NAME ...] [--duration S] [--time-scale X] [--filter-cost-only]
 
 Each row is one `dgvf run` with every robot its own process, a real router and the monitor.
 *internal*: each agent integrates its robot. *external*: `dgvf plant` stands in for the robots
@@ -52,8 +52,8 @@ CASES[f"formation 82, external, filter D = {FORMATION_DISTANCE} m, range {FORMAT
                                       "--set", f"safety.sensing_range={FORMATION_RANGE}"])
 
 
-def case(name: str, spec: dict, duration: float | None, out: Path) -> dict:
-    args = [spec["scenario"], *spec["args"]]
+def case(name: str, spec: dict, duration: float | None, out: Path, time_scale: float = 1.0) -> dict:
+    args = [spec["scenario"], *spec["args"], "--time-scale", str(time_scale)]
     if duration is not None:
         args += ["--duration", str(duration)]
     run = LiveRun(args, out)
@@ -102,6 +102,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", help="substrings of the case names to run")
     ap.add_argument("--duration", type=float, help="override every run's duration (s)")
+    ap.add_argument("--time-scale", type=float, default=1.0,
+                    help="simulated seconds per wall second (below 1 for a machine that cannot keep up)")
     ap.add_argument("--filter-cost-only", action="store_true")
     args = ap.parse_args()
     rows = []
@@ -110,7 +112,7 @@ def main() -> None:
             if args.only and not any(o in name for o in args.only):
                 continue
             with tempfile.TemporaryDirectory() as d:
-                row = case(name, spec, args.duration, Path(d))
+                row = case(name, spec, args.duration, Path(d), args.time_scale)
             rows.append(row)
             print(json.dumps(row), flush=True)
         print("\n| case | status | converged at (s) | final path (m) | final coord | closest pair (m) "
