@@ -88,9 +88,10 @@ class Agent:
         lead = 2 * self.period + limits.clock_skew * time_scale
         gap_limit = max(1, math.ceil(net.neighbour_timeout * net.rate_hz))
         # on events a sender may skip many ticks, so a gap of a few numbers can also be an outage:
-        # missing numbers are losses only within a silence the timeout tolerates (agent/neighbours.py)
+        # g missing numbers are losses only if the silence could have held g + 1 intervals between
+        # messages of a live sender, each at most a heartbeat (rounded to a tick) (agent/neighbours.py)
         event = net.trigger == "event"
-        silence = net.neighbour_timeout if event else None
+        silence = net.event.heartbeat + self.period if event else None
         self.rejected: Counter[str] = Counter()   # every input dropped, by reason
         self.validator = protocol.Validator()
         self.validator.rejected = self.rejected

@@ -39,8 +39,8 @@ class Link:
         self.impairment = impairment
         self.schedule = schedule if schedule is not None and not schedule.empty else None
         self.loss_gap_limit = loss_gap_limit
-        # with an event trigger (None: periodic): the longest silence (s) whose missing numbers are
-        # losses; a sender quiet on events may skip few numbers over a long outage
+        # with an event trigger (None: periodic): the longest interval (s) between two messages of
+        # a live sender; g missing numbers over a silence longer than (g + 1) of them are an outage
         self.loss_silence = loss_silence
         self.reasons = rejected if rejected is not None else Counter()  # shared by the agent's inputs
         self.value: Coord | None = None     # the sample in use
@@ -66,7 +66,7 @@ class Link:
         if previous is not None:
             gap = msg.seq - previous[1] - 1
             if 0 < gap <= self.loss_gap_limit and (  # longer silences are outages, not losses
-                    self.loss_silence is None or msg.t_sim - previous[2] <= self.loss_silence):
+                    self.loss_silence is None or msg.t_sim - previous[2] <= (gap + 1) * self.loss_silence):
                 self.lost += gap
         impairment = self.impairment
         if self.schedule is not None:

@@ -25,14 +25,13 @@ import math
 from collections import deque
 
 from dgvf.core.kinematics import command_between, move, saturate
-from dgvf.core.safety import SafetyFilter, point_to_unicycle, unicycle_point, unicycle_to_point
+from dgvf.core.safety import SafetyFilter, horizon, unicycle_point, unicycle_to_point
 from dgvf.core.scenario.build import Scenario
 from dgvf.runtime.admission import PoseAdmission
 from dgvf.runtime.protocol import Validator
 from dgvf.runtime.robot_io import RobotIO
 
 POSE_RING, SENSED_RING = 8, 4
-HISTORY = 64   # commands kept for the pose prediction (a pose older than that is stale anyway)
 
 
 class Robot:
@@ -52,7 +51,8 @@ class Robot:
         self.v_max = model.v_max
         self.omega_max = getattr(model, "omega_max", math.inf)
         self.climb_max = getattr(model, "climb_max", math.inf)
-        self.history = deque(maxlen=HISTORY)   # the commands sent: (t_acts, u as the robot executes it)
+        # the commands sent, (t_acts, u as the robot executes it): enough for the oldest usable pose
+        self.history = deque(maxlen=math.ceil((self.pose_timeout + self.latency) / self.period) + 2)
         self.pose = None            # the newest admitted pose (robot_io.Pose)
         self.sensed = None          # (t_sim, others) from the robot's sensor
         self.filter = None
@@ -96,7 +96,8 @@ class Robot:
 
     def accept_sensed(self, payload: bytes, t: float) -> None:
         msg = self.validator.sensed(payload, self.i, self.n)
-        if msg is not None and msg.t_sim <= t + self.admission.lead:
+        if msg is not None and msg.t_sim <= t + self.admission.lead and (
+                self.sensed is None or msg.t_sim > self.sensed[0]):  # never back to an older view
             self.sensed = (msg.t_sim, msg.others)
 
     def fresh(self, t: float) -> bool:
@@ -139,7 +140,8 @@ class Robot:
         # A robot holds a command for the whole tick: the field at the tick's start, held, leaves
         # the continuous trajectory by about |x''| T^2 / 2 a tick (millimetres at metres per
         # second). The loop has just integrated the field over the tick; the command that makes
-        # the same move lands the robot on that trajectory.
+        # the same move lands the robot on that trajectory (exactly without actuation latency;
+        # with a latency L it acts L late, about L T |x''| a tick, which the next pose corrects).
         if loop.holding:     # the step was refused: the field where the robot is
             u = loop.command(t)
         else:
@@ -152,7 +154,7 @@ class Robot:
     def _filter(self, u: tuple[float, ...], y: tuple, t: float) -> tuple[float, ...]:
         t_sensed, others = self.sensed
         # the command acts after the latency and holds for a period; the positions are already old
-        horizon = max(0.0, t - t_sensed) + self.latency + self.period
+        tau = horizon(t - t_sensed, self.latency, self.period)
         n, la = self.n, self.filter.lookahead
         if self.unicycle:  # filter the point ahead of the robot, which moves like a single integrator
             theta = y[n]
@@ -165,7 +167,7 @@ class Robot:
                 rel.append((jx - mine[0], jy - mine[1], *o[2:n]))
         else:
             u_point, rel = u, [tuple(o[:n]) for o in others]
-        out = self.filter(u_point, rel, horizon)
+        out = self.filter(u_point, rel, tau)
         self.nearest = out.nearest
         if out.active or out.u != tuple(u_point):
             self.filtered += 1

@@ -34,7 +34,7 @@ NOISY = [*LATENCY, "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.p
 # 0.2 m on every lap and the filter holds the path error at 1.7e-2 m).
 EXPERIMENT_DISTANCE = 0.05
 FORMATION_DISTANCE = 0.5   # m, paper-formation: below the closest final spacing of its letters (0.79 m)
-# m: the filter caps speeds at (R - D) / (4 horizon), about 15 m/s here at 25 Hz (`dgvf check`)
+# m: the filter caps speeds at (R - D) / (4 horizon), at least 14 m/s here at 25 Hz (`dgvf check`)
 FORMATION_RANGE = 5.0
 
 CASES = {}

@@ -76,8 +76,12 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
                 while (sample := sub.try_recv()) is not None:
                     cmd = io[i].decode_command(sample.payload.to_bytes(), validator, t)
                     robot = fleet.robots[i]
-                    if cmd is None or cmd.t_sim > t + lead or cmd.t_sim <= robot.last_command:
+                    if cmd is None or cmd.t_sim > t + lead:
                         continue
+                    if io[i].topics is None:  # stamped (a ROS 2 Twist is not): an older one is stale
+                        if cmd.t_sim < robot.last_stamp:
+                            continue
+                        robot.last_stamp = cmd.t_sim
                     # the latency counts from the command's own time, whatever this loop's rate:
                     # a robot polled at 25 Hz must not add 40 ms of its own
                     robot.command(min(cmd.t_sim, t), cmd.u)

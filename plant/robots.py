@@ -33,7 +33,8 @@ class Robot:
     latency: float = 0.0
     command_timeout: float = 0.3
     u: tuple[float, ...] = ()
-    last_command: float = -math.inf      # sim time the last command arrived
+    last_command: float = -math.inf      # sim time the last command counts from (its stamp, at most now)
+    last_stamp: float = -math.inf        # the newest command stamp taken (older ones arrive stale)
     queue: deque = field(default_factory=deque)   # (t_apply, u)
     stopped: bool = True
 

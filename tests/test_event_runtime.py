@@ -25,7 +25,8 @@ def assert_event_run(name, proc, summary, env, most: float) -> None:
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
     assert summary["converged_at"] is not None, (summary["final"], summary["messages"]["agents"])
     tol, final = summary["tolerances"], summary["final"]
-    assert final["path_error_max"] <= tol["path"] and max(final["coord_error_max"]) <= tol["coord"]
+    coord = [c for c in final["coord_error_max"] if c is not None]  # None: a coordinate nobody reported
+    assert coord and final["path_error_max"] <= tol["path"] and max(coord) <= tol["coord"], final
     s = load(name, ["network.trigger=event"])
     ev, T = s.spec.network.event, 1.0 / s.spec.network.rate_hz
     heartbeat_ticks = math.floor(ev.heartbeat / T + 1e-9)
@@ -49,7 +50,9 @@ RUNS = [
     ("paper-experiment-star", 20, 1.0, 0.25),
     ("paper-enclosing", 40, 2.0, 0.3),
     ("paper-circumnavigation", 16, 0.1, 0.4),
-    ("paper-formation", 40, 1.0, 0.4),   # converges at ~27 s; most events come before (17 % over 60 s)
+    # converges at ~27 s; most events come before (17 % over 60 s). At time scale 1, 82 agents, the
+    # router and the recording monitor overload this machine (docs/performance.md): half speed
+    ("paper-formation", 40, 0.5, 0.4),
 ]
 
 

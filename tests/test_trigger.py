@@ -153,12 +153,12 @@ def arrive(lk, seq, t):
     lk.arrive(P.Coord(P.VERSION, 1, 7, seq, t, WALL0 + t, list(nominal(t, (0.0, 0.0)))), WALL0 + t, t)
 
 
-def test_event_mode_counts_missing_numbers_as_losses_only_within_the_timeout():
-    lk = link(silence=0.5)
+def test_event_mode_counts_missing_numbers_as_losses_only_within_a_live_senders_silence():
+    lk = link(silence=0.35 + T)  # the default heartbeat, rounded up by a tick
     arrive(lk, 0, 1.0)
-    arrive(lk, 2, 1.4)          # one heartbeat lost: 0.4 s of silence
+    arrive(lk, 2, 1.64)         # one heartbeat lost: two heartbeats of silence (over the 0.5 s timeout)
     assert lk.lost == 1
-    arrive(lk, 4, 4.4)          # two numbers missing over 3 s: an outage (a partition), not losses
+    arrive(lk, 4, 4.4)          # one number missing over 2.8 s: an outage (a partition), not a loss
     assert lk.lost == 1
     periodic = link(silence=None)  # periodic keeps counting by numbers alone
     arrive(periodic, 0, 1.0)

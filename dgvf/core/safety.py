@@ -25,8 +25,9 @@ computed from. Two guards make the guarantee hold at that rate (docs/real-robots
   together close at most a quarter of the barrier's h / d, about half of the gap d - D (near
   the boundary the allowed closing speed is gamma (d^2 - D^2) / (2 d) for the pair);
 - the speed: a robot just outside the sensing range R is invisible until the next sample, so
-  every robot's speed is capped at (R - D) / (4 tau): an unseen pair closes at most half of
-  R - D before both filters see it.
+  every robot's speed is capped at (R - keep) / (4 tau), keep the distance kept between the
+  filtered points (D, or D + 2 lookahead for unicycles): an unseen pair closes at most half of
+  R - keep before both filters see it.
 
 A robot cannot always do what the filter asks: a unicycle's turn rate is limited, and turning the
 point sideways at speed s takes omega = s / lookahead. ``unicycle`` then keeps the clipped
@@ -52,6 +53,12 @@ from dataclasses import dataclass
 KAPPA = 0.5
 
 
+def horizon(age: float, latency: float, period: float) -> float:
+    """How long after the sensed positions a command is in force: their age, the actuation
+    latency, and the period the command is held for."""
+    return max(0.0, age) + latency + period
+
+
 @dataclass(frozen=True)
 class Filtered:
     u: tuple[float, ...]       # the safe command (a velocity, m/s)
@@ -59,6 +66,7 @@ class Filtered:
     nearest: float             # m, the closest sensed robot (inf: none)
     sidestep: bool             # the deadlock tie-break was used
     rows: tuple = ()           # the constraints (a_j, b_j) it satisfies
+    cap: float = math.inf      # m/s, the speed cap it was computed under
 
 
 def _dot(a, b) -> float:
@@ -119,7 +127,7 @@ class SafetyFilter:
                 push = [c + self.sidestep * nominal * tc / norm for c, tc in zip(u, t, strict=True)]
                 u, lam = self._solve(push, rows)
                 sidestep = True
-        return Filtered(tuple(u), sum(1 for x in lam if x > 0.0), nearest, sidestep, tuple(rows))
+        return Filtered(tuple(u), sum(1 for x in lam if x > 0.0), nearest, sidestep, tuple(rows), cap)
 
     def unicycle(self, out: Filtered, theta: float, v_max: float = math.inf, omega_max: float = math.inf,
                  climb_max: float = math.inf) -> tuple[float, ...]:
@@ -136,7 +144,8 @@ class SafetyFilter:
         for w_try, z_try in ((max(-omega_max, min(omega_max, w)), None if z is None else max(-climb_max, min(climb_max, z))),
                              (0.0, None if z is None else 0.0)):
             turn = (-s * la * w_try, c * la * w_try, z_try or 0.0)   # the point's motion at v = 0
-            lo, hi = -v_max, v_max
+            lo = -min(v_max, out.cap)
+            hi = -lo
             for a, b in out.rows:
                 alpha = _dot(a, heading[:len(a)])
                 beta = b - _dot(a, turn[:len(a)])

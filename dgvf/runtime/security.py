@@ -20,7 +20,7 @@ certificate the swarm's CA signed (mutual TLS), and then lets each identity do o
 With `plant.format` a ROS 2 layout, a robot's pose and command keys are the ROS 2 topics' keys
 (dgvf.runtime.robot_io: rmw_zenoh's or zenoh-bridge-ros2dds's) instead of robot/i/{pose,cmd},
 and the plant identity (the stand-in, or a real robot's bridge presenting that certificate)
-also gets rmw_zenoh's graph (liveliness on ``@ros2_lv/<domain>/**``).
+also gets, with rmw_zenoh, its graph (liveliness on ``@ros2_lv/<domain>/**``).
 
 Zenoh checks access control at the router, per message kind and direction: ``ingress`` is what
 a client sends in, ``egress`` what the router delivers to it. Hearing a key needs the ingress
@@ -243,7 +243,8 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
     poses = [r.pose_key for r in robots] if ros else [f"dgvf/{s.name}/robot/*/pose"]
     commands = [r.cmd_key for r in robots] if ros else [f"dgvf/{s.name}/robot/*/cmd"]
     sensed = [f"dgvf/{s.name}/robot/*/sensed"]
-    graph = [f"@ros2_lv/{s.spec.plant.domain_id}/**"] if ros else []
+    # rmw_zenoh's graph (liveliness tokens); zenoh-bridge-ros2dds keeps the ROS graph in DDS
+    graph = [f"@ros2_lv/{s.spec.plant.domain_id}/**"] if s.spec.plant.format == "rmw_zenoh" else []
     grant("plant",
           *({**r, "id": r["id"].format("plant")} for r in epoch_client),
           _rule("plant-put", "ingress", ["put"], [*poses, *sensed]),
@@ -253,7 +254,7 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
           _rule("plant-hear", "egress", ["put"], commands),
           *([_rule("plant-ros-graph-in", "ingress", ["liveliness_token", "declare_liveliness_subscriber",
                                                      "liveliness_query"], graph),
-             _rule("plant-ros-graph-out", "egress", ["liveliness_token", "reply"], graph)] if ros else []))
+             _rule("plant-ros-graph-out", "egress", ["liveliness_token", "reply"], graph)] if graph else []))
     # Routers of other sites relay everything of the swarm in both directions.
     everything = ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
                   "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]

@@ -194,14 +194,14 @@ def _safety(s: Scenario, r: Report) -> None:
         r.warnings.append("safety.distance is set but the plant is internal: the filter runs only with "
                           "plant.kind = \"external\" (the robots' sensors are in the plant)")
         return
-    from dgvf.core.safety import SafetyFilter
+    from dgvf.core.safety import SafetyFilter, horizon as in_force
 
     unicycles = any(not g.dynamics.model.exact_transport for g in s.groups)
     f = SafetyFilter(safety.distance, safety.gamma, lookahead=safety.lookahead if unicycles else 0.0,
                      sensing_range=safety.sensing_range)
     # the longest a command is in force after the positions it used: a sensed sample's age, the
     # actuation latency and one period of holding
-    horizon = 1.0 / safety.sensed_rate_hz + plant.latency_ms / 1000.0 + 1.0 / spec.network.rate_hz
+    horizon = in_force(1.0 / safety.sensed_rate_hz, plant.latency_ms / 1000.0, 1.0 / spec.network.rate_hz)
     cap = f.speed_cap(horizon)
     r.facts.append(("safety", f"pairs kept {f.keep:g} m apart (D = {safety.distance:g} m); commands in force up to "
                     f"{horizon * 1e3:.0f} ms after what they sense, so gamma <= {f.rate(horizon):.3g}/s and "

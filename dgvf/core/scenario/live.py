@@ -68,11 +68,15 @@ def check_live(old: Scenario, new: Scenario) -> None:
             refuse(d, "only the formation changes live (offsets, orbits, speeds, gains, groups); "
                       "the rest was fixed when the processes started")
     # the initial conditions inside the live sections (a group's `initial`, a behaviour's w_k at
-    # t = 0) were used once, at the start
-    for section, field in (("groups", "initial"), ("behaviours", "initial")):
-        sa, sb = a.get(section) or [], b.get(section) or []
-        for j, (x, y) in enumerate(zip(sa, sb)):
-            d = _first_difference(x.get(field), y.get(field), f"{section}[{j}].{field}")
+    # t = 0) were used once, at the start. Matched by name; a group whose membership changes
+    # may rewrite its per-robot lists, which no longer matter.
+    for section in ("groups", "behaviours"):
+        before = {x["name"]: x for x in a.get(section) or []}
+        for j, y in enumerate(b.get(section) or []):
+            x = before.get(y["name"])
+            if x is None or x.get("count") != y.get("count"):
+                continue
+            d = _first_difference(x.get("initial"), y.get("initial"), f"{section}[{j}].initial")
             if d is not None:
                 refuse(d, "initial conditions were used at the start")
     if new.count != old.count:
