@@ -25,6 +25,7 @@ TABLE = {
     "table1-case2": (1e-3, 1e-3),
     "table1-case3": (1e-3, 1e-3),
     "table1-case4": (1e-3, 1e-3),
+    "safety-head-on": (5e-3, 1e-2),   # `dgvf sim` has no safety filter: they drive through each other
 }
 
 
