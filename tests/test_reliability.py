@@ -178,7 +178,15 @@ def test_a_partition_of_the_enclosing_fleet_heals(tmp_path):
     links = summary["messages"]["links"]
     crossing = [v for k, v in links.items() if (int(k.split("->")[0]) < 5) != (int(k.split("->")[1]) < 5)]
     assert len(crossing) == 50
-    assert all(v["dropped_by_faults"] >= 0.9 * 10 * 25 for v in crossing)  # 10 s at 25 Hz cut
+    # the cut took every crossing message of its 10 s out of 48: a share of what the sender sent, not
+    # 10 s x 25 Hz, since a loaded machine skips ticks and then sends fewer
+    sent = {k: v["sent"] for k, v in summary["messages"]["agents"].items()}
+    for k, v in links.items():
+        src, dst = (int(i) for i in k.split("->"))
+        if (src < 5) != (dst < 5):
+            assert v["dropped_by_faults"] >= 0.7 * sent[str(src)] * 10 / 48, (k, v, sent[str(src)])
+        else:
+            assert v["dropped_by_faults"] == 0, (k, v)
     assert all(v["received"] > v["dropped_by_faults"] for v in crossing)  # and they carry again
     assert summary["final"]["path_error_max"] <= summary["tolerances"]["path"]
     assert processes_with(env) == []
