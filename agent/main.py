@@ -46,7 +46,6 @@ from dgvf.runtime.schedule import LinkSchedule, target_cuts, windows
 from .neighbours import Link, NeighbourTable
 from .plant import ClosedLoop
 from .resume import StateFile
-from .robot import Robot
 from .trigger import EventTrigger
 
 # Ring sizes: a neighbour sends one message per tick, the target rate / tick rate per tick.
@@ -131,14 +130,19 @@ class Agent:
             self.target_ring = max(8, 2 * math.ceil(s.spec.target.rate_hz / net.rate_hz) + 4)
         self.loop = ClosedLoop(s, i, self.table, target_fn, limits,
                                leader=self._leader if self.leader_link is not None else None)
-        # an external plant: the robot reports its pose and takes commands (agent/robot.py)
-        self.robot = Robot(s, i, limits, lead, self.validator, self.rejected) \
-            if s.spec.plant.kind == "external" else None
+        # an external plant: the robot reports its pose and takes commands (agent/robot.py, its
+        # safety filter and ROS 2 codecs imported only then)
+        self.robot = None
+        if s.spec.plant.kind == "external":
+            from .robot import Robot
+
+            self.robot = Robot(s, i, limits, lead, self.validator, self.rejected)
         self.state_file = StateFile(state_file, self.n + 1 + self.m) if state_file and self.robot is None else None
         # live reconfigurations: loader(overrides) is this scenario with them (its own --set first)
         self.reconfig = Reconfigurations(s, loader or (lambda extra: load(s.spec.name, extra)), self.period,
                                          self.rejected)
         self.phase = (0.0,) * self.m
+        self.fleet_phase: tuple[int, tuple[float, ...]] | None = None  # (seq, phase) restored at a start
         self.ticks = self.late = self.skipped = self.sent = self.substeps = 0
         self.epoch = 0.0
         self._told: set[str] = set()
@@ -252,7 +256,10 @@ class Agent:
         if due is None:
             return
         msg, old, new = due
-        self.phase = live.phase(old, new, t, self.phase)
+        if self.fleet_phase is not None and self.fleet_phase[0] == msg.seq:  # the launcher's, at a start
+            self.phase = self.fleet_phase[1]
+        else:  # from the speeds before and after, at the tick the change applies
+            self.phase = live.phase(old, new, msg.t_apply, self.phase)
         self.limits = widen(self.limits, derive(new))
         speeds = new.speeds
         for link in self.links:
@@ -306,6 +313,15 @@ class Agent:
                                 [link.stats() for link in self.links]))
 
     # --- the tick ---------------------------------------------------------------------------------
+
+    def adopt(self, config: protocol.FleetConfig, k: int) -> None:
+        """Before the first tick k: the fleet's latest reconfiguration (the launcher's answer),
+        with the phase its speed changes left, applied now if its tick is past."""
+        if len(config.phase) == self.m:
+            self.fleet_phase = (config.seq, tuple(config.phase))
+        if self.reconfig.restore(config, k) is not None:
+            log(self.i, f"could not take the fleet's reconfiguration {config.seq}: {self.reconfig.last_problem}")
+        self.reconfigure_due(k, k * self.period)
 
     def start(self, epoch: float, k: int) -> None:
         """Before the first tick k: resume the plant where an earlier incarnation left it."""
@@ -373,9 +389,7 @@ class Agent:
         period_wall, net = self.period_wall, self.s.spec.network
         k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
         if config is not None and config.seq > 0:  # the fleet was reconfigured before this start
-            if self.reconfig.restore(config, k) is not None:
-                log(self.i, f"could not take the fleet's reconfiguration {config.seq}: {self.reconfig.last_problem}")
-            self.reconfigure_due(k, k * self.period)
+            self.adopt(config, k)
         self.start(epoch, k)
         log(self.i, f"running as pid {os.getpid()} (incarnation {self.inc:08x}): {net.rate_hz:g} Hz "
                     f"from tick {k}; subscribes to: {' '.join(self.subscribed)}")

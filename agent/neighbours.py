@@ -26,6 +26,14 @@ from dgvf.runtime.protocol import (
 from dgvf.runtime.schedule import LinkSchedule
 
 
+def predicted(w, t_w: float, t: float, speeds) -> tuple[float, ...]:
+    """What a receiver takes a neighbour's w to be at t from its sample w at t_w: on the path w
+    grows at w*', so w + w*' (t - t_w) (speeds of zero: held; holding when it moves biases the
+    consensus by w*' times the age). The sender's event trigger predicts itself with this too."""
+    age = t - t_w
+    return tuple(wk + s * age for wk, s in zip(w, speeds, strict=True))
+
+
 class Link:
     """The link into this agent from one neighbour."""
 
@@ -130,27 +138,24 @@ class NeighbourTable:
     def active(self) -> int:
         return len(self._active)
 
+    def _speeds(self) -> tuple[float, ...]:
+        return self.speeds if self.predict else (0.0,) * len(self.speeds)
+
     def sums_at(self, t_sim: float) -> tuple[int, tuple[float, ...]]:
         """(d, S): the neighbours in the sum and S_k = sum_j (w_k,j(t) - w*_k,j) for each
         coordinate, every value predicted to t_sim (the fused step's form)."""
-        speeds = self.speeds if self.predict else (0.0,) * len(self.speeds)
+        speeds = self._speeds()
         S = [0.0] * len(speeds)
         for link in self._active:
-            w, age = link.value.w, t_sim - link.value.t_sim
-            for k, s in enumerate(speeds):
-                S[k] += w[k] + s * age - link.ref[k]
+            for k, w in enumerate(predicted(link.value.w, link.value.t_sim, t_sim, speeds)):
+                S[k] += w - link.ref[k]
         return len(self._active), tuple(S)
 
     def values_at(self, t_sim: float) -> list[list[tuple[float, float]]]:
-        """Per coordinate k, [(w_k,j(t), w*_k,j)] for the active neighbours, predicted to t_sim.
-
-        Each sample is w at its own time t_j; on the path w_j grows at w*', so the value now is
-        w_j + w*' (t - t_j) (holding it instead biases the consensus by w*' times the age).
-        """
-        speeds = self.speeds if self.predict else (0.0,) * len(self.speeds)
+        """Per coordinate k, [(w_k,j(t), w*_k,j)] for the active neighbours, predicted to t_sim."""
+        speeds = self._speeds()
         out: list[list[tuple[float, float]]] = [[] for _ in speeds]
         for link in self._active:
-            w, age = link.value.w, t_sim - link.value.t_sim
-            for k, s in enumerate(speeds):
-                out[k].append((w[k] + s * age, link.ref[k]))
+            for k, w in enumerate(predicted(link.value.w, link.value.t_sim, t_sim, speeds)):
+                out[k].append((w, link.ref[k]))
         return out

@@ -25,6 +25,8 @@ from collections import Counter
 
 from dgvf.core.scenario.schema import EventTrigger as EventSpec
 
+from .neighbours import predicted
+
 
 class EventTrigger:
     def __init__(self, spec: EventSpec, period: float, predict: bool):
@@ -34,6 +36,7 @@ class EventTrigger:
         self.predict = predict          # the receivers' mode: nominal prediction, or hold
         self.t_last: float | None = None  # the last published sample (None: receivers know nothing)
         self.w_last: tuple[float, ...] = ()
+        self.unknown = "start"          # why the receivers know nothing: "start", or "reset" after a publication
         self.why: Counter[str] = Counter()  # publications by reason, for the agent's last log line
 
     def threshold(self, t: float) -> float:
@@ -41,19 +44,18 @@ class EventTrigger:
 
     def reset(self) -> None:
         """What the receivers predict of this agent has changed or lapsed: publish at the next tick."""
-        self.t_last = None
+        if self.t_last is not None:
+            self.t_last, self.unknown = None, "reset"
 
     def error(self, t: float, w, speeds) -> float:
         """max_k |w_k(t) - predicted_k(t)|, what the receivers get wrong about this agent now."""
-        dt = t - self.t_last
-        if not self.predict:
-            return max(abs(a - b) for a, b in zip(w, self.w_last, strict=True))
-        return max(abs(a - b - s * dt) for a, b, s in zip(w, self.w_last, speeds, strict=True))
+        belief = predicted(self.w_last, self.t_last, t, speeds if self.predict else (0.0,) * len(speeds))
+        return max(abs(a - b) for a, b in zip(w, belief, strict=True))
 
     def due(self, t: float, w, speeds) -> bool:
         """Whether to publish w at this tick (time t); a True is taken as published."""
         if self.t_last is None:
-            why = "start"
+            why = self.unknown
         elif t - self.t_last + self.period > self.heartbeat + 1e-9:  # the next tick would be too late
             why = "heartbeat"
         elif self.error(t, w, speeds) > self.threshold(t):

@@ -145,12 +145,13 @@ def quantiles(values: list[float]) -> tuple[float, float]:
     return v[len(v) // 2], v[min(len(v) - 1, int(0.99 * len(v)))]
 
 
-def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path) -> dict:
+def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path, features: tuple[str, ...] = ()) -> dict:
     router, endpoint = start_router(tmp / "bare-router.log")
     epoch = time.time() + 3.0 + 0.06 * n
     duration = warmup + seconds + 2.0
     agents = [subprocess.Popen([sys.executable, str(HERE / "bare_agent.py"), str(i), str(n), str(rate),
-                                endpoint, repr(epoch), repr(duration)], stdout=subprocess.PIPE)
+                                endpoint, repr(epoch), repr(duration), *(["--with", *features] if features else [])],
+                               stdout=subprocess.PIPE)
               for i in range(n)]
     try:
         busy, sched, _ = window(epoch + warmup, seconds, [p.pid for p in agents])

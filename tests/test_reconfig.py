@@ -16,6 +16,7 @@ from dgvf.monitor.observer import Observer
 from dgvf.core.scenario.build import ScenarioError, load
 from dgvf.core.scenario.live import check_live, merge
 from dgvf.runtime import protocol as P
+from dgvf.runtime.command import ConfigStore
 from dgvf.runtime.reconfig import Reconfigurations, first_tick
 
 CIRCLE = "paper-experiment-circle"
@@ -110,6 +111,30 @@ def test_a_process_applies_a_reconfiguration_at_its_first_tick_and_refuses_late_
     cfg = P.FleetConfig(P.VERSION, 2, 1.0, WALL0, 1.0, [], [UNEVEN, "speeds.w2=0.04"])
     assert late.restore(cfg, tick=300) is None
     assert late.due(300)[2].speeds[1] == 0.04 and late.seq == 2
+
+
+def test_an_agent_started_after_two_speed_changes_takes_the_phase_the_running_fleet_has():
+    s = load(CIRCLE)
+    loader = lambda extra: load(CIRCLE, extra)  # noqa: E731
+    store = ConfigStore(CIRCLE, s, [], 1.0)
+    running = Agent(s, 2, 1.0, loader=loader)
+    running.start(WALL0, 0)
+    first = reconfigure(seq=1, t_apply=1.0, overrides=["speeds.w2=0.04"])
+    second = reconfigure(seq=2, t_apply=2.0, overrides=["speeds.w2=0.03"])
+    store.receive([first], 0.5)
+    store.receive([second], 1.5)
+    for k in range(70):
+        t = k * running.period
+        if k in (15, 45):
+            running.accept_commands([first if k == 15 else second], t)
+        running.reconfigure_due(k, t)
+    s0 = s.speeds[1]
+    assert running.phase[1] == pytest.approx((s0 - 0.04) * 1.0 + (0.04 - 0.03) * 2.0)
+    # a restart at t = 10 s: the latest overrides alone would give (s0 - 0.03) * t_apply
+    late = Agent(s, 2, 1.0, loader=loader)
+    late.adopt(P.Validator().fleet_config(store.reply), 300)
+    assert late.s.speeds[1] == 0.03 and late.phase == pytest.approx(running.phase)
+    assert late.loop.phase == pytest.approx(running.phase)
 
 
 def test_an_agent_and_the_monitor_switch_at_the_same_tick():

@@ -74,7 +74,7 @@ def test_a_reset_publishes_at_the_next_tick():
     tr.due(0.0, nominal(0.0), SPEEDS)
     assert not tr.due(T, nominal(T), SPEEDS)
     tr.reset()
-    assert tr.due(2 * T, nominal(2 * T), SPEEDS) and tr.why["start"] == 2
+    assert tr.due(2 * T, nominal(2 * T), SPEEDS) and tr.why == {"start": 1, "reset": 1}
 
 
 def coords(payloads):
@@ -136,7 +136,7 @@ def test_an_agent_publishes_when_a_reconfiguration_applies_and_when_it_becomes_r
             sent.append(k)
     ready = sent[0]  # the first tick with an estimate of the target
     assert 5 <= ready < 30 and sent == [ready, 30], sent  # t_apply = 1.0 s is tick 30 at 30 Hz
-    assert agent.trigger.why == {"start": 2}
+    assert agent.trigger.why == {"start": 1, "reset": 1}  # not ready before tick 5 is still the start
 
 
 LIMITS = Limits(clock_skew=0.25, w_deviation=(1e3, 1e3), w_rate=(50.0, 50.0),

@@ -15,7 +15,6 @@ which matters when every robot is a process, so derivatives are cached on disk a
 from __future__ import annotations
 
 import ast
-import hashlib
 import json
 import math
 import os
@@ -166,6 +165,8 @@ def _to_sympy(node: ast.AST, sp, symbols: dict):
 def derivative_texts(text: str, variable: str, parameters: Mapping[str, float] = ()) -> tuple[str, str]:
     """First and second derivatives of ``text`` with respect to ``variable``, as expression text."""
     tree = check(text, (variable,), parameters)
+    import hashlib  # here: hashlib loads OpenSSL, which robot processes without expressions skip
+
     key = hashlib.sha256(f"{_CACHE_VERSION}\0{variable}\0{sorted(parameters)}\0{text.strip()}"
                          .encode()).hexdigest()
     path = _cache_dir() / f"{key}.json"

@@ -18,7 +18,7 @@ import sys
 import time
 
 from dgvf.core.scenario.build import Scenario, ScenarioError, load
-from dgvf.core.scenario.live import check_live, merge
+from dgvf.core.scenario.live import check_live, merge, phase
 from dgvf.runtime import protocol
 from dgvf.runtime.reconfig import Reconfigurations, fleet_config
 
@@ -34,13 +34,14 @@ class ConfigStore:
         self.reconfig = Reconfigurations(s, lambda extra: load(scenario, [*base, *extra]),
                                          1.0 / s.spec.network.rate_hz)
         self.period = self.reconfig.period
+        self.phase = (0.0,) * s.m  # after the latest reconfiguration, as the running agents have it
         # what the queryable's callback (another thread) sends: replaced whole, never mutated
         self.reply = self._encode()
 
     def _encode(self) -> bytes:
         r = self.reconfig
         return protocol.encode(protocol.FleetConfig(protocol.VERSION, r.seq, r.t_apply, self.epoch,
-                                                    self.time_scale, self.base, r.overrides))
+                                                    self.time_scale, self.base, r.overrides, list(self.phase)))
 
     def started(self, epoch: float) -> None:
         self.epoch = epoch
@@ -53,7 +54,10 @@ class ConfigStore:
         msg = r.receive(payloads, int((t_sim - 2 * self.period - 0.1 * self.time_scale) // self.period))
         if msg is None:
             return None
-        r.due(max(k for k, _, _ in r.pending.values()))
+        for k in sorted({k for k, _, _ in r.pending.values()}):  # each at its tick, as the agents do
+            if (due := r.due(k)) is not None:
+                applied, old, new = due
+                self.phase = phase(old, new, applied.t_apply, self.phase)
         self.reply = self._encode()
         return msg
 

@@ -21,7 +21,7 @@ old messages, and gaps are losses.
 from __future__ import annotations
 
 import math
-import secrets
+import os
 from collections import Counter
 from dataclasses import dataclass
 
@@ -40,7 +40,9 @@ MAX_COORDINATES = 8       # virtual coordinates per robot a receiver decodes at 
 
 
 def new_incarnation() -> int:
-    return secrets.randbits(32)
+    """A random 32-bit number for this process's life (os.urandom: the secrets module would
+    load OpenSSL into every robot process)."""
+    return int.from_bytes(os.urandom(4), "little")
 
 
 @dataclass(frozen=True)
@@ -267,6 +269,10 @@ class FleetConfig(msgspec.Struct, array_like=True, frozen=True):
     time_scale: float
     base: list[str]       # `dgvf run --set ...`: every process runs with these
     overrides: list[str]  # the latest reconfiguration's
+    # phase_k after it: w_k's nominal value is w_k*' t + w*_k + phase_k, and every speed change
+    # so far moved it (dgvf.core.scenario.live.phase): a process starting later cannot work it out
+    # from the latest overrides alone
+    phase: list[float] = []
 
 
 # Log-spaced histogram bins for latencies: 0.01 ms to 10 s, 10 bins per decade.
@@ -538,8 +544,10 @@ class Validator:
             return None
         if msg.seq < 0:
             return self.reject("bad counter")
-        if not _finite(msg.t_apply, msg.epoch, msg.time_scale) or not msg.time_scale > 0:
+        if not _finite(msg.t_apply, msg.epoch, msg.time_scale, *msg.phase) or not msg.time_scale > 0:
             return self.reject("not finite")
+        if len(msg.phase) > MAX_COORDINATES:
+            return self.reject("wrong length")
         if not (self._overrides(msg.base) and self._overrides(msg.overrides)):
             return self.reject("malformed")
         return msg

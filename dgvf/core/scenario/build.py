@@ -13,7 +13,6 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
-from importlib import resources
 from pathlib import Path
 
 import msgspec
@@ -34,9 +33,13 @@ class ScenarioError(ValueError):
         super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
 
 
+# The built-ins are files of the package (setuptools installs them with it); a plain path, not
+# importlib.resources, which would cost every robot process half a megabyte of modules.
+BUILTIN_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+
 def builtin_names() -> list[str]:
-    return sorted(p.name[:-5] for p in resources.files("dgvf.core.scenarios").iterdir()
-                  if p.name.endswith(".toml"))
+    return sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
 
 
 def load(path_or_name: str | Path, overrides: list[str] = ()) -> Scenario:
@@ -49,8 +52,8 @@ def load(path_or_name: str | Path, overrides: list[str] = ()) -> Scenario:
     if path.is_file():
         source, text, base = str(path), _read(path), path.resolve().parent
     elif str(path_or_name) in builtin_names():
-        res = resources.files("dgvf.core.scenarios") / f"{path_or_name}.toml"
-        source, text, base = f"{path_or_name} (built-in)", res.read_text(), Path(str(res)).parent
+        res = BUILTIN_DIR / f"{path_or_name}.toml"
+        source, text, base = f"{path_or_name} (built-in)", res.read_text(), BUILTIN_DIR
     else:
         raise ScenarioError(str(path_or_name), "",
                             f"no such file and no built-in scenario of that name; built-ins: "
