@@ -33,7 +33,7 @@ def main():
     i, n, rate, endpoint, epoch, duration = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), \
         sys.argv[4], float(sys.argv[5]), float(sys.argv[6])
     features = set(sys.argv[8:]) if sys.argv[7:8] == ["--with"] else set()
-    if len(sys.argv) > 7 and sys.argv[7] != "--with" or not features <= set(FEATURES):
+    if (len(sys.argv) > 7 and sys.argv[7] != "--with") or not features <= set(FEATURES):
         sys.exit(f"usage: bare_agent.py ID N RATE_HZ ENDPOINT EPOCH DURATION [--with {' '.join(FEATURES)}]")
     if "imports" in features:
         import dgvf.agent.main  # noqa: F401
