@@ -1,12 +1,17 @@
 """Where an agent's tick goes, part by part, without the network (one core, Python floats).
 
-    python bench/agent_tick.py [--scenario bench/ring-fleet.toml] [--id 0] [--ticks 2000]
+    python bench/agent_tick.py [--scenario bench/ring-fleet.toml] [--id 0] [--ticks 2000] [--cold]
 
 Drives a real `Agent` of the scenario through the parts of its tick that are its own: decoding
 and validating its neighbours' messages, choosing and predicting them, encoding its own message
 and telemetry, and integrating to the next tick. Neighbours' messages are made as if they had
 followed their orbits exactly. Zenoh's put and poll, and the sleep between ticks, are what the
 bare agent does too and are not included. Prints microseconds per tick (median of 5 repeats).
+
+``--cold`` writes through a buffer larger than this machine's L2 cache before every tick, as the
+other processes of a fleet do between two ticks of one agent: the tick then pays for fetching
+its code and data again, which is where much of an agent's CPU goes in a fleet
+(bench/agent_gap.py).
 """
 
 from __future__ import annotations
@@ -27,7 +32,10 @@ def main() -> None:
     ap.add_argument("--scenario", default=str(Path(__file__).with_name("ring-fleet.toml")))
     ap.add_argument("--id", type=int, default=0)
     ap.add_argument("--ticks", type=int, default=2000)
+    ap.add_argument("--cold", action="store_true", help="evict the caches before every tick")
     args = ap.parse_args()
+    evict = bytearray(16 << 20) if args.cold else None
+    lines = bytes(len(range(0, 16 << 20, 64)))
     rate = load(args.scenario, []).spec.network.rate_hz
     # long enough that the robot stays inside the workspace its limits derive from the duration
     s = load(args.scenario, [f"duration={5 * args.ticks / rate + 10.0}"])
@@ -52,6 +60,8 @@ def main() -> None:
             t = k * T
             now = wall0 + t
             raw = [(link, message(link.sender, k - 1)) for link in agent.links] if k else []
+            if evict is not None:
+                evict[::64] = lines  # one write per cache line
             c0 = time.perf_counter()
             for link, payload in raw:
                 agent.accept(link, payload, now, t)
@@ -66,7 +76,8 @@ def main() -> None:
             parts[name].append(sums[name] / args.ticks * 1e6)
     total = 0.0
     print(f"{s.name}, robot {args.id} ({len(agent.links)} neighbours, {s.spec.network.rate_hz:g} Hz), "
-          f"{args.ticks} ticks x 5, us per tick (median):")
+          f"{args.ticks} ticks x 5, {'caches evicted before each tick' if args.cold else 'warm caches'}, "
+          f"us per tick (median):")
     for name, values in parts.items():
         m = statistics.median(values)
         total += m
