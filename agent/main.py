@@ -244,7 +244,8 @@ class Agent:
         msg = self.reconfig.receive(payloads, round(t / self.period))
         if msg is not None:
             log(self.i, f"reconfiguration {msg.seq} admitted: applies at t = {msg.t_apply:g} s")
-        elif self.rejected.total() > before and (reason := f"command: {self.reconfig.validator.last}") not in self._told:
+        elif (self.rejected.total() > before
+              and (reason := f"command: {self.reconfig.validator.last}") not in self._told):
             self._told.add(reason)  # one line per reason, as for other inputs; the counts go in Stats
             log(self.i, f"refused a reconfiguration at t = {t:.2f} s: {self.reconfig.last_problem}; "
                         f"further ones ({reason}) are counted")

@@ -29,6 +29,7 @@ of dgvf to bare uses it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -50,7 +51,8 @@ def cpu_times() -> tuple[float, float]:
     Busy is user + nice + system + irq + softirq. Steal (time the hypervisor gave to other
     tenants) and idle/iowait are not busy; counting steal doubled the noise on this machine.
     """
-    user, nice, system, idle, iowait, irq, softirq, steal = (float(v) for v in open("/proc/stat").readline().split()[1:9])
+    with open("/proc/stat") as fh:
+        user, nice, system, idle, iowait, irq, softirq, steal = (float(v) for v in fh.readline().split()[1:9])
     busy = user + nice + system + irq + softirq
     return busy, busy + idle + iowait + steal
 
@@ -60,10 +62,8 @@ def sched_cpu(pids: list[int]) -> float:
     total = 0
     for pid in pids:
         for path in Path(f"/proc/{pid}/task").glob("*/schedstat"):
-            try:
+            with contextlib.suppress(OSError, ValueError, IndexError):  # a thread that just exited
                 total += int(path.read_text().split()[0])
-            except (OSError, ValueError, IndexError):  # a thread that just exited
-                pass
     return total / 1e9
 
 
@@ -164,7 +164,8 @@ def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path, feat
     ages = [a * 1000 for r in results for a in r["ages"]]
     p50, p99 = quantiles(ages)
     ncpu = os.cpu_count() or 1
-    return {"busy": busy, "ms_per_tick": busy * ncpu / (n * rate) * 1000, "sched_ms_per_tick": sched / (n * rate) * 1000,
+    return {"busy": busy, "ms_per_tick": busy * ncpu / (n * rate) * 1000,
+            "sched_ms_per_tick": sched / (n * rate) * 1000,
             "on_time": 100 * (ticks - late) / ticks,
             "age_p50": p50, "age_p99": p99, "rss": rss, "pss": pss}
 
@@ -269,7 +270,8 @@ def main() -> None:
               f"machine busy {100 * d['busy']:.0f} %, "
               f"{d['sched_ms_per_tick']:.3f} ms CPU per agent tick by the scheduler "
               f"({d['agents_ms_per_tick']:.3f} from /proc/stat without the monitor), "
-              f"ticks on time {d['on_time']:.2f} % ({d['skipped']} skipped), information age p50 {d['age_p50']:.0f} ms, "
+              f"ticks on time {d['on_time']:.2f} % ({d['skipped']} skipped), "
+              f"information age p50 {d['age_p50']:.0f} ms, "
               f"p99 {d['age_p99']:.0f} ms, RSS / PSS per agent {d['rss']:.1f} / {d['pss']:.1f} MB, "
               f"final path error {d['path_error']:.2e} m, {d['late_starts']} agents started after the epoch, "
               f"{d['sent_per_s']:.2f} coordination messages per agent per s", flush=True)

@@ -51,7 +51,8 @@ def main() -> None:
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="dgvf-event-"))
     faults = f"; delay {args.delay_ms:g} ms, loss {args.loss_pct:g} %" if args.delay_ms or args.loss_pct else ""
-    print(f"# {args.duration:g} s runs at time scale {args.time_scale:g}{faults}; overrides {args.set or 'none'}; runs in {tmp}", flush=True)
+    print(f"# {args.duration:g} s runs at time scale {args.time_scale:g}{faults}; "
+          f"overrides {args.set or 'none'}; runs in {tmp}", flush=True)
     print("| scenario | trigger | messages sent | per agent per s | fewer | final path error (tol) | "
           "final coord error (tol) | converged at | ratio | ticks on time | information age p50/p99 (ms) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|", flush=True)

@@ -52,7 +52,8 @@ def main() -> None:
                     conv = "never" if s["converged_at"] is None else f"{s['converged_at']:.1f}"
                     m = s["messages"]
                     drop = m["dropped_by_faults"] / max(1, m["received"])
-                    cells.append(f"{conv} / {s['final']['path_error_max']:.1e} / {max(s['final']['coord_error_max']):.1e}"
+                    final = s["final"]
+                    cells.append(f"{conv} / {final['path_error_max']:.1e} / {max(final['coord_error_max']):.1e}"
                                  + (f" ({100 * drop:.0f} % dropped)" if loss else ""))
                 except (OSError, ValueError, subprocess.TimeoutExpired) as e:
                     cells.append(f"failed: {type(e).__name__}")

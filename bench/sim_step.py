@@ -68,13 +68,14 @@ def naive_rate(n: int, steps: int, repeats: int) -> float:
         t0 = time.perf_counter()
         for _ in range(steps):
             new = []
-            for i, (dyn, y) in enumerate(zip(dyns, ys)):
+            for i, (dyn, y) in enumerate(zip(dyns, ys, strict=True)):
+                degree = len(nb[i])
                 c1 = coordination(y[4], s.w1_ref[i], [(ys[j][4], s.w1_ref[j]) for j in nb[i]], kc)
                 c2 = coordination(y[5], s.w2_ref[i], [(ys[j][5], s.w2_ref[j]) for j in nb[i]], kc)
                 y_new, est, y_mid, fld = split_step(
                     0.0, y, 0.01, lambda t, y, dt, dyn=dyn: dyn.transport(y, dt, None, SCALAR),
                     lambda t, y, dyn=dyn, c1=c1, c2=c2: dyn.relaxation_rates(y, c1, c2, None, SCALAR),
-                    lambda y, fld, a, dyn=dyn, d=len(nb[i]): dyn.solver(fld, d, a, SCALAR))
+                    lambda y, fld, a, dyn=dyn, d=degree: dyn.solver(fld, d, a, SCALAR))
                 dyn.step_error(y_mid, est, fld, ig.atol, ig.rtol, SCALAR)
                 new.append(y_new)
             ys = new

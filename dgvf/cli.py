@@ -44,8 +44,8 @@ def cmd_check(args) -> int:
 
 def cmd_sim(args) -> int:
     from dgvf.core.metrics import write_summary
-    from dgvf.progress import Progress
     from dgvf.core.sim import simulate
+    from dgvf.progress import Progress
 
     s = _load(args.scenario, args.overrides)
     T = s.spec.duration if args.duration is None else args.duration

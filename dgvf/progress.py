@@ -23,7 +23,8 @@ class Progress:
             return
         if self.tty:
             if self._bar is None:
-                from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
+                from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
+                from rich.progress import Progress as RichProgress
 
                 self._bar = RichProgress(TextColumn("{task.description}"), BarColumn(),
                                          TextColumn("{task.completed:.1f}/{task.total:.1f} " + self.unit),

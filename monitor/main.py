@@ -40,8 +40,9 @@ class Status:
         last = obs.last
         msgs = obs.messages()
         lat = msgs["latency_ms"]
+        path, coord = (last.path_max, last.coord_max) if last else (float("nan"), float("nan"))
         text = (f"t = {last.t if last else 0.0:7.2f} s  agents {len(obs.alive)}/{obs.s.count}  "
-                f"path {last.path_max if last else float('nan'):.2e} m  coord {last.coord_max if last else float('nan'):.2e}  "
+                f"path {path:.2e} m  coord {coord:.2e}  "
                 f"msgs {msgs['received']} recv, {msgs['dropped_by_faults']} dropped, "
                 f"latency p50 {lat['p50']} p99 {lat['p99']} ms")
         if self.tty:

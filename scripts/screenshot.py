@@ -10,6 +10,7 @@ folder (no root, nothing installed), and the viewer is pointed at them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -77,10 +78,8 @@ def main() -> int:
         print(f"screenshot: {args.out} ({len(png)} bytes)")
         return 0
     finally:
-        try:
+        with contextlib.suppress(Exception):
             vc.quit(wait=True, timeout=10)
-        except Exception:
-            pass
         subprocess.run(["pkill", "-f", f"{exe}.*9877"], check=False)
 
 

@@ -11,10 +11,10 @@ import math
 import os
 
 import pytest
-from dgvf.agent.main import Agent
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from dgvf.agent.main import Agent
 from dgvf.core.scenario.build import load
 from dgvf.runtime import protocol as P
 

@@ -38,7 +38,7 @@ def test_derivatives_match_finite_differences(name, backend):
     h = 1e-5
     for s in (-2.3, -0.4, 0.0, 0.9, 3.7):
         arg = s if backend == "scalar" else np.array([s, s + 0.5])
-        p, dp, ddp = curve.jet(arg, xp)
+        _p, dp, ddp = curve.jet(arg, xp)
         p_plus, dp_plus, _ = curve.jet(arg + h, xp)
         p_minus, dp_minus, _ = curve.jet(arg - h, xp)
         for j in range(3):

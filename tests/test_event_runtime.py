@@ -9,9 +9,9 @@ from __future__ import annotations
 import math
 
 import pytest
+from runtime_helpers import dgvf_run, processes_with, run_env
 
 from dgvf.core.scenario.build import load
-from runtime_helpers import dgvf_run, processes_with, run_env
 
 pytestmark = pytest.mark.slow
 

@@ -1,11 +1,12 @@
 """Injected faults behave as netem's, are seeded per link, and repeat."""
 
+import itertools
 import statistics
 
 import pytest
 
-from dgvf.runtime.faults import LinkImpairment, LinkSpec, gemodel_mean_loss, link_spec
 from dgvf.core.scenario import schema as sc
+from dgvf.runtime.faults import LinkImpairment, LinkSpec, gemodel_mean_loss, link_spec
 
 
 def run(spec, n=20000, seed=1, receiver=0, sender=1, scale=1.0):
@@ -59,10 +60,10 @@ def test_other_delay_distributions_have_the_given_mean_and_no_negative_delays(di
 def test_correlation_makes_consecutive_delays_similar():
     out, _ = run(LinkSpec(delay=sc.Delay(time_ms=100.0, jitter_ms=50.0, correlation_pct=90.0)))
     d = [t[0] for t in out]
-    steps = statistics.mean(abs(a - b) for a, b in zip(d, d[1:]))
+    steps = statistics.mean(abs(a - b) for a, b in itertools.pairwise(d))
     free, _ = run(LinkSpec(delay=sc.Delay(time_ms=100.0, jitter_ms=50.0)))
     f = [t[0] for t in free]
-    assert steps < 0.3 * statistics.mean(abs(a - b) for a, b in zip(f, f[1:]))
+    assert steps < 0.3 * statistics.mean(abs(a - b) for a, b in itertools.pairwise(f))
 
 
 def test_duplicate_and_reorder():
@@ -76,7 +77,8 @@ def test_duplicate_and_reorder():
 
 
 def test_link_overrides_apply_to_the_named_links_only():
-    faults = sc.Faults(loss=sc.Loss(percent=5.0), links=[sc.LinkOverride(to=[0], from_=[1], loss=sc.Loss(percent=50.0))])
+    faults = sc.Faults(loss=sc.Loss(percent=5.0),
+                       links=[sc.LinkOverride(to=[0], from_=[1], loss=sc.Loss(percent=50.0))])
     assert link_spec(faults, 0, 1).loss.percent == 50.0
     assert link_spec(faults, 0, 2).loss.percent == 5.0
     assert link_spec(faults, 1, 0).loss.percent == 5.0

@@ -28,7 +28,7 @@ def test_no_core_module_imports_the_runtime():
             elif isinstance(node, ast.ImportFrom) and node.module:
                 names = [node.module]
             for name in names:
-                assert not name.startswith(RUNTIME_PACKAGES + ("zenoh", "rerun")), f"{path}: imports {name}"
+                assert not name.startswith((*RUNTIME_PACKAGES, "zenoh", "rerun")), f"{path}: imports {name}"
 
 
 def test_the_whole_core_imports_without_zenoh_or_rerun():

@@ -6,8 +6,8 @@ import textwrap
 import pytest
 
 from dgvf.core.curves import Circle
-from dgvf.core.scenario.build import load
 from dgvf.core.motion import PathMotion, RandomWalkMotion, ReplayMotion, WaypointsMotion
+from dgvf.core.scenario.build import load
 
 
 def test_waypoints_at_constant_speed_and_looping():

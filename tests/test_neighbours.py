@@ -34,7 +34,7 @@ def test_prediction_and_hold():
 
 
 def test_losses_are_gaps_in_one_incarnations_sequence():
-    t, link = table()
+    _t, link = table()
     link.arrive(msg(12, 1.2, 9.0), now=1001.2, t_sim=1.2)
     link.arrive(msg(15, 1.5, 9.9), now=1001.5, t_sim=1.5)
     assert link.lost == 2  # 13 and 14 never arrived

@@ -6,6 +6,7 @@ test this file is the motion-capture system itself, so that it can stop publishi
 
 from __future__ import annotations
 
+import itertools
 import socket
 import time
 
@@ -153,7 +154,7 @@ def test_two_robots_sent_head_on_never_come_closer_than_the_safety_distance(tmp_
 
     def turned(track):  # the angle swept around the centre, unwrapped
         angles = [math.atan2(track[t][1], track[t][0]) for t in common]
-        return sum(math.remainder(b - a, 2 * math.pi) for a, b in zip(angles, angles[1:]))
+        return sum(math.remainder(b - a, 2 * math.pi) for a, b in itertools.pairwise(angles))
     # nominally 0.3 rad/s for 20 s = 6 rad: past both meetings (at pi/2 and 3 pi/2 from the start)
     assert turned(tracks[0]) > 3 * math.pi / 2 + 0.5 and turned(tracks[1]) < -(3 * math.pi / 2 + 0.5)
     assert processes_with(env) == []

@@ -10,11 +10,11 @@ import sys
 
 import msgspec
 import pytest
-from dgvf.agent.main import Agent
-from dgvf.monitor.observer import Observer
 
+from dgvf.agent.main import Agent
 from dgvf.core.scenario.build import ScenarioError, load
 from dgvf.core.scenario.live import check_live, merge
+from dgvf.monitor.observer import Observer
 from dgvf.runtime import protocol as P
 from dgvf.runtime.command import ConfigStore
 from dgvf.runtime.reconfig import Reconfigurations, first_tick

@@ -424,7 +424,7 @@ STRING = ros2.MessageType("std_msgs/msg/String", ros2.dds_type_name("std_msgs/ms
 def test_rmw_zenoh_keys_are_those_of_its_design_md():
     # rmw_zenoh docs/design.md, "Topic and Service name mapping to Zenoh key expressions":
     #   `chatter` topic (with `ROS_DOMAIN_ID=0` by default):
-    #   0/chatter/std_msgs::msg::dds_::String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18  # noqa: E501
+    #   0/chatter/std_msgs::msg::dds_::String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
     #   `chatter` topic, using `/robot1` as a namespace:
     #   0/robot1/chatter/std_msgs::msg::dds_::String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18  # noqa: E501
     # The hash there is the one rosbags computes (REP-2016), so its hashes of our types are too.

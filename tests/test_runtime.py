@@ -13,7 +13,6 @@ import msgspec
 import numpy as np
 import pyarrow as pa
 import pytest
-
 from runtime_helpers import DGVF, Processes, dgvf_run, processes_with, run_env, wait_until
 
 pytestmark = pytest.mark.slow
@@ -36,7 +35,7 @@ def experiment(tmp_path_factory):
 
 
 def test_experiment_converges_with_every_robot_its_own_process(experiment):
-    proc, summary, out, leftovers = experiment
+    proc, summary, _out, leftovers = experiment
     assert proc.returncode == 0, proc.stderr
     assert summary["mode"] == "distributed" and summary["robots"] == 5
     assert summary["converged_at"] is not None, summary
@@ -137,8 +136,8 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
     """Everything on the swarm's keys, read off the network by an outside session."""
     from zenoh.handlers import FifoChannel
 
-    from dgvf.runtime.net import open_session
     from dgvf.core.scenario.build import load
+    from dgvf.runtime.net import open_session
 
     s = load("paper-experiment-circle")
     procs = Processes(run_env())
@@ -164,7 +163,7 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
         assert len(payload) < 64
         fields = msgspec.msgpack.decode(payload)
         assert [type(f) for f in fields] == [int, int, int, int, float, float, list]
-        version, sender, incarnation, seq, t_sim, t_wall, w = fields
+        version, sender, _incarnation, seq, _t_sim, _t_wall, w = fields
         assert [type(c) for c in w] == [float, float]  # (w1, w2) and nothing else
         assert key == f"dgvf/{s.name}/agent/{sender}/coord" and version == 2 and seq >= 0
     # What each agent listens to: its graph neighbours' coordination keys, the target's pose, and
@@ -179,7 +178,7 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
 def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(tmp_path):
     procs = Processes(run_env())
     try:
-        endpoint, epoch, common = start_swarm(tmp_path, procs, "paper-experiment-circle")
+        _endpoint, epoch, common = start_swarm(tmp_path, procs, "paper-experiment-circle")
         first = procs.start(["monitor", *common, "--no-status", "--summary", str(tmp_path / "first.json")],
                             tmp_path / "monitor-1.log")
         time.sleep(max(0.0, epoch - time.time()) + 6.0)

@@ -60,7 +60,7 @@ def test_two_robots_sent_head_on_never_come_closer_than_the_distance_and_pass_ea
 
 def test_without_the_tie_break_a_head_on_pair_deadlocks():
     stuck = SafetyFilter(distance=0.2, gamma=2.0, sidestep=0.0)
-    p, q, closest = simulate_pair(stuck, (0.0, 0.0), (2.0, 0.0), (2.0, 0.0), (0.0, 0.0))
+    p, _q, closest = simulate_pair(stuck, (0.0, 0.0), (2.0, 0.0), (2.0, 0.0), (0.0, 0.0))
     assert closest >= 0.2 - 1e-3 and math.dist(p, (2.0, 0.0)) > 1.0  # safe, and stuck
 
 
@@ -82,7 +82,8 @@ def simulate_sampled(f: SafetyFilter, starts, goals, unicycle: bool, period=0.04
     from dgvf.core.safety import unicycle_point
 
     n_robots = len(starts)
-    poses = [((float(p[0]), float(p[1])), math.atan2(g[1] - p[1], g[0] - p[0])) for p, g in zip(starts, goals)]
+    poses = [((float(p[0]), float(p[1])), math.atan2(g[1] - p[1], g[0] - p[0]))
+             for p, g in zip(starts, goals, strict=True)]
     history = []                 # (t, poses): what the sensor reports later
     queues = [[] for _ in poses]  # (t_acts, u)
     acting = [(0.0, 0.0)] * n_robots
@@ -93,7 +94,7 @@ def simulate_sampled(f: SafetyFilter, starts, goals, unicycle: bool, period=0.04
         if t >= next_tick - 1e-12:
             seen_t, seen = max((h for h in history if h[0] <= t - age + 1e-12), default=history[0], key=lambda h: h[0])
             horizon = (t - seen_t) + latency + period if sampled else 0.0
-            for i, ((x, th), g) in enumerate(zip(poses, goals)):
+            for i, ((x, th), g) in enumerate(zip(poses, goals, strict=True)):
                 d = (g[0] - x[0], g[1] - x[1])
                 dist = math.hypot(*d)
                 if unicycle:

@@ -9,7 +9,7 @@ def test_icra25_counts_and_distinct_points():
     counts = [13, 7, 18, 10, 17, 17]
     pts = text_points("ICRA25", counts, height=8.0, spacing=10.0)
     assert len(pts) == 82
-    for c, start in zip(counts, [0, 13, 20, 38, 48, 65]):
+    for c, start in zip(counts, [0, 13, 20, 38, 48, 65], strict=True):
         letter = pts[start:start + c]
         d = min(math.dist(a, b) for i, a in enumerate(letter) for b in letter[i + 1:])
         assert d > 0.3  # no two robots on one spot

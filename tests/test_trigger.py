@@ -9,10 +9,10 @@ import math
 import msgspec
 import numpy as np
 import pytest
+
 from dgvf.agent.main import Agent
 from dgvf.agent.neighbours import Link
 from dgvf.agent.trigger import EventTrigger
-
 from dgvf.core.limits import Limits
 from dgvf.core.scenario.build import ScenarioError, builtin_names, load
 from dgvf.core.scenario.check import _trigger_gain, analyse
@@ -52,7 +52,8 @@ def test_a_drift_beyond_the_threshold_publishes_at_once_and_below_it_does_not():
 
 def test_the_decaying_term_lets_the_transient_go_coarsely():
     tr = trigger(c0=1e-4, c1=0.1, alpha=0.5)
-    assert tr.threshold(0.0) == pytest.approx(0.1001) and tr.threshold(20.0) == pytest.approx(1e-4 + 0.1 * math.exp(-10))
+    assert tr.threshold(0.0) == pytest.approx(0.1001)
+    assert tr.threshold(20.0) == pytest.approx(1e-4 + 0.1 * math.exp(-10))
     tr.due(0.0, nominal(0.0), SPEEDS)
     off = (nominal(T)[0] + 0.05, nominal(T)[1])
     assert not tr.due(T, off, SPEEDS)          # 0.05 off at t = 0.04: below 0.1 e^-0.02

@@ -152,7 +152,7 @@ class Ellipse(Curve):
         return (a * c, b * sn, z), (-a * sn, b * c, z), (-a * c, -b * sn, z)
 
 
-def Circle(radius: float) -> Ellipse:  # noqa: N802 (a family name)
+def Circle(radius: float) -> Ellipse:
     """p = radius (cos s, sin s, 0)."""
     return Ellipse(radius, radius)
 

@@ -16,7 +16,7 @@ from collections import deque
 def _solve(a: list[list[float]], b: list[float]) -> list[float] | None:
     """Gaussian elimination with partial pivoting for a small system; None if singular."""
     m = len(b)
-    a = [row[:] + [bi] for row, bi in zip(a, b, strict=True)]
+    a = [[*row, bi] for row, bi in zip(a, b, strict=True)]
     for c in range(m):
         p = max(range(c, m), key=lambda r: abs(a[r][c]))
         if abs(a[p][c]) < 1e-300:
@@ -71,7 +71,7 @@ class TargetEstimator:
             ata = [[sum(pw[r] * pw[c] for pw in powers) for c in range(m)] for r in range(m)]
             pos, vel = [], []
             for axis in range(self.n):
-                atb = [sum(pw[r] * p[axis] for pw, (_, p) in zip(powers, self.samples)) for r in range(m)]
+                atb = [sum(pw[r] * p[axis] for pw, (_, p) in zip(powers, self.samples, strict=True)) for r in range(m)]
                 coef = _solve(ata, atb)
                 if coef is None:
                     pos.append(p_last[axis])

@@ -78,15 +78,15 @@ def dopri_step(t: float, y: tuple, h: float, rates: Callable):
     for c, row in zip(_DP_C, _DP_A, strict=True):
         yi = y
         if row:
-            yi = tuple(yj + h * sum(a * k[j] for a, k in zip(row, ks)) for j, yj in enumerate(y))
+            yi = tuple(yj + h * sum(a * k[j] for a, k in zip(row, ks, strict=True)) for j, yj in enumerate(y))
         F, aux = rates(t + c * h, yi)
         if aux0 is None:
             aux0 = aux
         ks.append(F)
-    y_new = tuple(yj + h * sum(b * k[j] for b, k in zip(_DP_B, ks) if b) for j, yj in enumerate(y))
+    y_new = tuple(yj + h * sum(b * k[j] for b, k in zip(_DP_B, ks, strict=True) if b) for j, yj in enumerate(y))
     F7, _ = rates(t + h, y_new)
     ks.append(F7)
-    est = tuple(h * sum(e * k[j] for e, k in zip(_DP_E, ks) if e) for j in range(len(y)))
+    est = tuple(h * sum(e * k[j] for e, k in zip(_DP_E, ks, strict=True) if e) for j in range(len(y)))
     return y_new, est, y, aux0
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import bisect
 import csv
+import itertools
 import math
 import random
 from dataclasses import dataclass, field
@@ -66,7 +67,7 @@ class WaypointsMotion(Motion):
     def __post_init__(self):
         pts = list(self.points) + ([self.points[0]] if self.loop else [])
         cum = [0.0]
-        for a, b in zip(pts, pts[1:]):
+        for a, b in itertools.pairwise(pts):
             cum.append(cum[-1] + math.dist(a, b))
         object.__setattr__(self, "_pts", pts)
         object.__setattr__(self, "_cum", cum)

@@ -48,7 +48,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-
 # gamma tau at most this: over one horizon a pair closes at most about half its gap to D
 KAPPA = 0.5
 
@@ -141,7 +140,8 @@ class SafetyFilter:
             return (v, w) if z is None else (v, w, z)
         c, s = math.cos(theta), math.sin(theta)
         heading = (c, s, 0.0)
-        for w_try, z_try in ((max(-omega_max, min(omega_max, w)), None if z is None else max(-climb_max, min(climb_max, z))),
+        z_clipped = None if z is None else max(-climb_max, min(climb_max, z))
+        for w_try, z_try in ((max(-omega_max, min(omega_max, w)), z_clipped),
                              (0.0, None if z is None else 0.0)):
             turn = (-s * la * w_try, c * la * w_try, z_try or 0.0)   # the point's motion at v = 0
             lo = -min(v_max, out.cap)

@@ -8,6 +8,7 @@ spread, and no two robots share a spot. Pure Python, so a robot process renders 
 
 from __future__ import annotations
 
+import itertools
 import math
 
 # A stroke font on a 4 x 6 box (x right, y up, baseline y = 0): each glyph a list of polylines.
@@ -74,7 +75,7 @@ GLYPH_WIDTH = 4.0
 
 def _densify(polyline, step):
     out = []
-    for (x0, y0), (x1, y1) in zip(polyline, polyline[1:]):
+    for (x0, y0), (x1, y1) in itertools.pairwise(polyline):
         n = max(1, math.ceil(math.hypot(x1 - x0, y1 - y0) / step))
         out.extend((x0 + (x1 - x0) * i / n, y0 + (y1 - y0) * i / n) for i in range(n))
     out.append(polyline[-1])
@@ -91,7 +92,7 @@ def farthest_point_sample(candidates: list[tuple[float, float]], count: int) -> 
         nxt = max(range(len(candidates)), key=d2.__getitem__)
         chosen.append(nxt)
         cx, cy = candidates[nxt]
-        d2 = [min(d, (x - cx) ** 2 + (y - cy) ** 2) for d, (x, y) in zip(d2, candidates)]
+        d2 = [min(d, (x - cx) ** 2 + (y - cy) ** 2) for d, (x, y) in zip(d2, candidates, strict=True)]
     # Order along the strokes, so robot numbers follow the pen.
     return [candidates[i] for i in sorted(chosen)]
 

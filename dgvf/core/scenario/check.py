@@ -194,7 +194,8 @@ def _safety(s: Scenario, r: Report) -> None:
         r.warnings.append("safety.distance is set but the plant is internal: the filter runs only with "
                           "plant.kind = \"external\" (the robots' sensors are in the plant)")
         return
-    from dgvf.core.safety import SafetyFilter, horizon as in_force
+    from dgvf.core.safety import SafetyFilter
+    from dgvf.core.safety import horizon as in_force
 
     unicycles = any(not g.dynamics.model.exact_transport for g in s.groups)
     f = SafetyFilter(safety.distance, safety.gamma, lookahead=safety.lookahead if unicycles else 0.0,
@@ -235,14 +236,13 @@ def _event(s: Scenario, r: Report) -> None:
     if net.neighbour_timeout < ev.heartbeat + 2.5 * T:
         r.warnings.append(f"network.neighbour_timeout = {net.neighbour_timeout:g} s is under a heartbeat "
                           f"({ev.heartbeat:g} s) plus 2.5 periods: one late heartbeat drops a neighbour")
-    if math.isfinite(gain):
-        if gain * end > tol:
-            r.warnings.append(
-                f"the event threshold at the end of the run, network.event.c0 + c1 exp(-alpha duration) "
-                f"= {end:.3g}, is too large for tolerances.coord = {tol:g}: a prediction error that "
-                f"large in every neighbour value can hold the coordination error at up to "
-                f"{gain:.3g} x {end:.3g} = {gain * end:.3g} on this graph (keep c0 below "
-                f"{tol / gain:.2g})")
+    if math.isfinite(gain) and gain * end > tol:
+        r.warnings.append(
+            f"the event threshold at the end of the run, network.event.c0 + c1 exp(-alpha duration) "
+            f"= {end:.3g}, is too large for tolerances.coord = {tol:g}: a prediction error that "
+            f"large in every neighbour value can hold the coordination error at up to "
+            f"{gain:.3g} x {end:.3g} = {gain * end:.3g} on this graph (keep c0 below "
+            f"{tol / gain:.2g})")
 
 
 def _reached(count: int, links: set[tuple[int, int]]) -> list[int]:

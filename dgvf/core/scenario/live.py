@@ -84,7 +84,8 @@ def check_live(old: Scenario, new: Scenario) -> None:
                          "by `dgvf run`; change the membership of groups, not their total")
     if new.m != old.m or new.behaviour_names != old.behaviour_names:
         refuse("behaviours", f"the behaviours {list(new.behaviour_names[2:])} instead of "
-                             f"{list(old.behaviour_names[2:])}: every robot sends as many coordinates as it started with")
+                             f"{list(old.behaviour_names[2:])}: every robot sends as many coordinates as it "
+                             "started with")
     for i in range(old.count):
         go, gn = old.group_of(i), new.group_of(i)
         mo, mn = go.dynamics.model, gn.dynamics.model

@@ -107,7 +107,8 @@ def _actions(f: Fault, dep: Deployment, source: str):
         pct = f.loss_percent
         return (lambda: [chaos.add_loss(dep.container(a), pct, d) for a, d in rules],
                 lambda: [chaos.remove_loss(dep.container(a), pct, d) for a, d in rules])
-    raise ScenarioError(source, f"{f.key}.kind", f"{f.kind} is not handled in containers")  # the schema has no more kinds
+    # the schema has no more kinds
+    raise ScenarioError(source, f"{f.key}.kind", f"{f.kind} is not handled in containers")
 
 
 def _off_network(pairs: list[tuple[str, str]], dep: Deployment):

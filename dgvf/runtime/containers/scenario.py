@@ -21,7 +21,6 @@ from pathlib import Path
 from dgvf.core.scenario.build import Scenario, ScenarioError, builtin_names, parse
 
 
-
 @dataclass(frozen=True)
 class Fault:
     """One entry of the schedule; times in simulated seconds from the shared epoch."""
