@@ -9,7 +9,7 @@ import pytest
 from dgvf.core.backend import SCALAR
 from dgvf.core.curves import Circle, ExpressionCurve, Lissajous, Polynomial
 from dgvf.core.expressions import Expression1D
-from dgvf.core.integrate import dopri_step, make_stepper, split_step
+from dgvf.core.integrate import Stepper, dopri_step, make_stepper, split_step
 from dgvf.core.models import Dynamics, SingleIntegrator, Unicycle
 
 ENCLOSING_G = ExpressionCurve(Expression1D("10*sin(s)*atan(s)"), Expression1D("0"),
@@ -114,3 +114,35 @@ def test_adaptive_stepper_matches_a_tight_reference(model, m):
     phi_ref = math.hypot(*dyn.field(tuple(ref), None, SCALAR).phi)
     assert abs(phi - phi_ref) < 1e-3 * (1 + phi_ref)
     assert np.abs(np.array(y[:2]) - ref[:2]).max() < 1e-2
+
+
+def test_dormand_prince_reuses_its_last_stage_and_changes_nothing():
+    """First same as last: 6 evaluations per attempt instead of 7 (a retried step starts where
+    the refused one did), bit for bit the same steps; a new advance() evaluates afresh, since
+    the right-hand side may have changed between calls (target samples, neighbour values)."""
+    calls = [0]
+    bias = [0.0]
+
+    def rates(t, y):
+        calls[0] += 1
+        return tuple(-3.0 * yi + math.sin(5.0 * t) + bias[0] for yi in y), None
+
+    def error(y_ref, est, aux):
+        return max(abs(e) for e in est) / 1e-9
+
+    plain = Stepper(lambda t, y, dt: dopri_step(t, y, dt, rates), error, order=4, h=0.1, h_max=0.5)
+    y_plain = plain.advance(0.0, (1.0, -2.0), 3.0)
+    attempts, plain_calls = plain.steps + plain.rejected, calls[0]
+    assert plain.rejected > 0 and plain_calls == 7 * attempts
+    calls[0] = 0
+    fsal = make_stepper(False, None, rates, None, error, h=0.1, h_max=0.5)
+    y_fsal = fsal.advance(0.0, (1.0, -2.0), 3.0)
+    assert y_fsal == y_plain and (fsal.steps, fsal.rejected) == (plain.steps, plain.rejected)
+    assert calls[0] == 6 * attempts + 1
+    bias[0] = 1.0   # the world changed between two calls: the next steps must see it
+    done = plain.steps + plain.rejected
+    calls[0] = 0
+    y_plain = plain.advance(3.0, y_plain, 4.0)
+    attempts = plain.steps + plain.rejected - done
+    calls[0] = 0
+    assert fsal.advance(3.0, y_fsal, 4.0) == y_plain and calls[0] == 6 * attempts + 1

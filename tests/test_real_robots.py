@@ -33,13 +33,10 @@ def test_the_experiment_converges_with_an_external_plant(tmp_path):
     The path error is measured on the noisy poses, so it is judged at 30 mm (6 sigma: the worst of
     five robots over every sample of the run; the scenario's 5 mm is below that noise floor)."""
     env = run_env()
-    run = LiveRun([CIRCLE, "--plant", "external", "--duration", "30", "--set", "plant.latency_ms=30",
-                   "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03",
-                   "--set", "safety.distance=0.05"], tmp_path, env)
-    try:
+    with LiveRun([CIRCLE, "--plant", "external", "--duration", "30", "--set", "plant.latency_ms=30",
+                  "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03",
+                  "--set", "safety.distance=0.05"], tmp_path, env) as run:
         code, summary, _ = run.wait(180)
-    finally:
-        run.stop()
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
     # the filter is active (it keeps the lookahead points 0.15 m apart; robots pass 0.14-0.16 m apart
@@ -129,8 +126,7 @@ def test_two_robots_sent_head_on_never_come_closer_than_the_safety_distance(tmp_
     import math
 
     env = run_env()
-    run = LiveRun(["safety-head-on", "--duration", "20"], tmp_path, env)
-    try:
+    with LiveRun(["safety-head-on", "--duration", "20"], tmp_path, env) as run:
         session = open_session("client", [run.endpoint()])
         try:
             subs = [session.declare_subscriber(P.Keys("safety-head-on").robot_pose(i), FifoChannel(100000))
@@ -143,8 +139,6 @@ def test_two_robots_sent_head_on_never_come_closer_than_the_safety_distance(tmp_
                 tracks.append({p.t_sim: p.p for p in poses if p is not None})
         finally:
             session.close()
-    finally:
-        run.stop()
     assert code == 0, (tmp_path / "launcher.err").read_text()
     common = sorted(set(tracks[0]) & set(tracks[1]))
     assert len(common) > 1500 and common[-1] > 19.0      # 100 Hz for 20 s, both meetings seen
@@ -165,12 +159,9 @@ def test_a_closed_network_carries_the_ros2_layouts(tmp_path):
     keys, outside dgvf/<swarm>/**, and the generated access control lets exactly those through
     (a denied pose would leave every robot stopped)."""
     env = run_env()
-    run = LiveRun([CIRCLE, "--plant", "external", "--secure", "--duration", "15", "--set", "plant.format=rmw_zenoh"],
-                  tmp_path, env)
-    try:
+    with LiveRun([CIRCLE, "--plant", "external", "--secure", "--duration", "15", "--set", "plant.format=rmw_zenoh"],
+                 tmp_path, env) as run:
         code, summary, _ = run.wait(180)
-    finally:
-        run.stop()
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["safety"]["stopped_at_the_end"] == []
     assert summary["converged_at"] is not None, summary["final"]

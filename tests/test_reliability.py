@@ -43,8 +43,7 @@ def test_attacks_on_a_running_fleet_are_counted_and_leave_it_within_tolerance(tm
 
     s = load(CIRCLE)
     env = run_env()
-    run = LiveRun([CIRCLE, "--duration", "42"], tmp_path, env)
-    try:
+    with LiveRun([CIRCLE, "--duration", "42"], tmp_path, env) as run:
         session = open_session("client", [run.endpoint()])
         try:
             epoch = ask_epoch(session, s.name)
@@ -64,8 +63,6 @@ def test_attacks_on_a_running_fleet_are_counted_and_leave_it_within_tolerance(tm
         finally:
             session.close()
         code, summary, _ = run.wait(120)
-    finally:
-        run.stop()
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
     m = summary["messages"]
@@ -134,11 +131,8 @@ SCHEDULE = ("faults.schedule=["
 
 def test_scheduled_faults_heal_and_the_fleet_is_back_within_tolerance(tmp_path):
     env = run_env()
-    run = LiveRun([CIRCLE, "--duration", "60", "--set", SCHEDULE], tmp_path, env)
-    try:
+    with LiveRun([CIRCLE, "--duration", "60", "--set", SCHEDULE], tmp_path, env) as run:
         code, summary, _ = run.wait(240)
-    finally:
-        run.stop()
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
     faults = {f["kind"]: f for f in summary["faults"]}
@@ -166,11 +160,8 @@ def test_a_partition_of_the_enclosing_fleet_heals(tmp_path):
     """paper-enclosing's complete graph cut into two halves of five robots for 10 s."""
     env = run_env()
     cut = "faults.schedule=[{kind='partition', at=24.0, duration=10.0, groups=[[0,1,2,3,4],[5,6,7,8,9]]}]"
-    run = LiveRun(["paper-enclosing", "--duration", "48", "--time-scale", "2", "--set", cut], tmp_path, env)
-    try:
+    with LiveRun(["paper-enclosing", "--duration", "48", "--time-scale", "2", "--set", cut], tmp_path, env) as run:
         code, summary, _ = run.wait(240)
-    finally:
-        run.stop()
     assert code == 0, (tmp_path / "launcher.err").read_text()
     (fault,) = summary["faults"]
     assert fault["kind"] == "partition" and fault["healed_at"] == 34.0
@@ -195,11 +186,8 @@ def test_a_partition_of_the_enclosing_fleet_heals(tmp_path):
 def test_a_fleet_whose_robots_all_die_fails_and_says_so(tmp_path):
     env = run_env()
     kill = "faults.schedule=[{kind='kill', at=8.0, robots=[0,1,2,3,4]}]"
-    run = LiveRun([CIRCLE, "--duration", "14", "--set", kill], tmp_path, env)
-    try:
+    with LiveRun([CIRCLE, "--duration", "14", "--set", kill], tmp_path, env) as run:
         code, summary, stdout = run.wait(120)
-    finally:
-        run.stop()
     assert code == 1 and summary["status"] == "failed"
     assert summary["converged_at"] is None  # the fleet converged by 8 s, then nobody reported
     assert "not running at the end: agent-0, agent-1, agent-2, agent-3, agent-4" in summary["processes"]["died"]
@@ -210,16 +198,13 @@ def test_a_fleet_whose_robots_all_die_fails_and_says_so(tmp_path):
 
 def test_the_launcher_restarts_a_dead_agent_with_backoff(tmp_path):
     env = run_env()
-    run = LiveRun([CIRCLE, "--duration", "24", "--restart", "on-failure"], tmp_path, env)
-    try:
+    with LiveRun([CIRCLE, "--duration", "24", "--restart", "on-failure"], tmp_path, env) as run:
         log = tmp_path / "logs" / "agent-2.log"
         assert wait_until(lambda: log.exists() and "running as pid" in log.read_text(), 90)
         pid = int(log.read_text().split("running as pid ")[1].split()[0])
         time.sleep(3.0)  # let it run a while: the death happens mid-run (nothing to wait on)
         subprocess.run(["kill", "-9", str(pid)], check=True)
         code, summary, _ = run.wait(120)
-    finally:
-        run.stop()
     assert code == 0 and summary["status"] == "completed"
     history = summary["processes"]["history"]
     assert [h["event"] for h in history if h["process"] == "agent-2"] == ["died", "restarted"]
@@ -330,8 +315,7 @@ def test_a_live_reconfiguration_reaches_the_new_formation_and_a_restarted_agent_
 
     env = run_env()
     kill = "faults.schedule=[{kind='kill', at=20.0, duration=2.0, robots=[2]}]"
-    run = LiveRun([CIRCLE, "--duration", "36", "--set", kill], tmp_path, env)
-    try:
+    with LiveRun([CIRCLE, "--duration", "36", "--set", kill], tmp_path, env) as run:
         endpoint = run.endpoint()
         session = open_session("client", [endpoint])
         try:
@@ -341,8 +325,6 @@ def test_a_live_reconfiguration_reaches_the_new_formation_and_a_restarted_agent_
         wait_sim(epoch, 10.0)
         t_apply = send_command(endpoint)
         code, summary, stdout = run.wait(180)
-    finally:
-        run.stop()
     assert code == 0 and summary["status"] == "completed", (tmp_path / "launcher.err").read_text()
     [rc] = summary["reconfigurations"]
     print(f"time to the new formation: {rc['time_to_formation_s']} s (applied at {rc['applied_at']} s)")

@@ -71,23 +71,58 @@ _DP_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
 _DP_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
 
 
-def dopri_step(t: float, y: tuple, h: float, rates: Callable):
-    """One Dormand-Prince 5(4) step: returns (y+, error estimate, y, aux of the first stage)."""
+def dopri_step(t: float, y: tuple, h: float, rates: Callable, first: tuple | None = None):
+    """One Dormand-Prince 5(4) step: returns (y+, error estimate, y, aux of the first stage).
+
+    ``first``: rates(t, y) as (F, aux) if the caller has it (see ``FirstSameAsLast``)."""
+    return _dopri(t, y, h, rates, first)[:4]
+
+
+def _dopri(t: float, y: tuple, h: float, rates: Callable, first: tuple | None):
+    """dopri_step, and also rates(t + h, y+) as (F, aux): the next step's first stage."""
     ks = []
     aux0 = None
     for c, row in zip(_DP_C, _DP_A, strict=True):
         yi = y
         if row:
             yi = tuple(yj + h * sum(a * k[j] for a, k in zip(row, ks, strict=True)) for j, yj in enumerate(y))
-        F, aux = rates(t + c * h, yi)
+        F, aux = first if first is not None and not row else rates(t + c * h, yi)
         if aux0 is None:
             aux0 = aux
         ks.append(F)
     y_new = tuple(yj + h * sum(b * k[j] for b, k in zip(_DP_B, ks, strict=True) if b) for j, yj in enumerate(y))
-    F7, _ = rates(t + h, y_new)
-    ks.append(F7)
+    last = rates(t + h, y_new)
+    ks.append(last[0])
     est = tuple(h * sum(e * k[j] for e, k in zip(_DP_E, ks, strict=True) if e) for j in range(len(y)))
-    return y_new, est, y, aux0
+    return y_new, est, y, aux0, last
+
+
+class FirstSameAsLast:
+    """Dormand-Prince steps that reuse rates(t, y) where a step starts: after an accepted step
+    its last stage is the next one's first (first same as last, 6 evaluations instead of 7), and
+    a step retried after a rejection starts where the refused one did. ``forget()`` drops what it
+    holds, for the stepper to call when the right-hand side may have changed (new target samples,
+    new neighbour values between two calls of Stepper.advance). Same arithmetic, same results."""
+
+    def __init__(self, rates: Callable):
+        self.rates = rates
+        self.held = None   # (t, y, (F, aux)) of rates(t, y), y by identity
+
+    def forget(self) -> None:
+        self.held = None
+
+    def __call__(self, t: float, y: tuple, h: float):
+        held = self.held
+        first = held[2] if held is not None and held[0] == t and held[1] is y else None
+        if first is None:
+            first = self.rates(t, y)
+        y_new, est, y_ref, aux0, last = _dopri(t, y, h, self.rates, first)
+        # the next call starts at (t + h, y_new) if this step is accepted, else again at (t, y)
+        self._candidates = ((t + h, y_new, last), (t, y, first))
+        return y_new, est, y_ref, aux0
+
+    def accepted(self, ok: bool) -> None:
+        self.held = self._candidates[0 if ok else 1]
 
 
 @dataclass
@@ -100,7 +135,7 @@ class Stepper:
     ROS2's, 4 for Dormand-Prince's) and sets the controller's exponent.
     """
 
-    step: Callable
+    step: Callable            # may also have forget() and accepted(ok), as FirstSameAsLast has
     error: Callable
     order: int
     h: float                  # current step (s), adapted
@@ -113,6 +148,9 @@ class Stepper:
 
     def advance(self, t: float, y: tuple, t_end: float) -> tuple:
         exponent = 1.0 / (self.order + 1)
+        forget, accepted = getattr(self.step, "forget", None), getattr(self.step, "accepted", None)
+        if forget is not None:  # the right-hand side may have changed since the last call
+            forget()
         while t < t_end - 1e-12:
             h = min(self.h, self.h_max, t_end - t)
             y_new, est, y_ref, aux = self.step(t, y, h)
@@ -121,6 +159,8 @@ class Stepper:
                 err = 1e6
             factor = min(4.0, max(0.2, 0.9 * max(err, 1e-12) ** -exponent))
             self.last_rejected = err > 1.0
+            if accepted is not None:
+                accepted(err <= 1.0)
             if err <= 1.0:
                 t += h
                 y = y_new
@@ -143,4 +183,4 @@ def make_stepper(implicit: bool, transport: Callable, rates: Callable, solver: C
     if implicit:
         return Stepper(lambda t, y, dt: split_step(t, y, dt, transport, rates, solver),
                        error, order=1, h=h, h_max=h_max)
-    return Stepper(lambda t, y, dt: dopri_step(t, y, dt, rates), error, order=4, h=h, h_max=h_max)
+    return Stepper(FirstSameAsLast(rates), error, order=4, h=h, h_max=h_max)

@@ -29,7 +29,8 @@ def wait_until(condition, timeout: float, step: float = 0.1) -> bool:
 
 class LiveRun:
     """`dgvf run` in the background: its router endpoint and epoch while it runs, its exit
-    status and summary at the end. Stopped by its pid (and its children with it) in stop()."""
+    status and summary at the end. Stopped by its pid (and its children with it) in stop(), or
+    at the end of a ``with LiveRun(...) as run:`` block however it ends."""
 
     def __init__(self, args: list[str], out: Path, env: dict | None = None):
         self.out = out
@@ -50,6 +51,12 @@ class LiveRun:
         stdout, _ = self.proc.communicate(timeout=timeout)
         path = self.out / "summary.json"
         return self.proc.returncode, json.loads(path.read_text()) if path.exists() else {}, stdout.decode()
+
+    def __enter__(self) -> LiveRun:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
 
     def stop(self) -> None:
         if self.proc.poll() is None:
