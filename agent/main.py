@@ -259,7 +259,7 @@ class Agent:
         msg, old, new = due
         if self.fleet_phase is not None and self.fleet_phase[0] == msg.seq:  # the launcher's, at a start
             self.phase = self.fleet_phase[1]
-        else:  # from the speeds before and after, at the tick the change applies
+        else:  # from the speeds before and after, at the change's t_apply
             self.phase = live.phase(old, new, msg.t_apply, self.phase)
         self.limits = widen(self.limits, derive(new))
         speeds = new.speeds

@@ -146,9 +146,10 @@ class NeighbourTable:
         coordinate, every value predicted to t_sim (the fused step's form)."""
         speeds = self._speeds()
         S = [0.0] * len(speeds)
-        for link in self._active:
-            for k, w in enumerate(predicted(link.value.w, link.value.t_sim, t_sim, speeds)):
-                S[k] += w - link.ref[k]
+        for link in self._active:  # predicted(), inlined: the fused step calls this every substep
+            w, age = link.value.w, t_sim - link.value.t_sim
+            for k, s in enumerate(speeds):
+                S[k] += w[k] + s * age - link.ref[k]
         return len(self._active), tuple(S)
 
     def values_at(self, t_sim: float) -> list[list[tuple[float, float]]]:

@@ -2,11 +2,13 @@
 
     python bench/agent_memory.py [--scenario bench/ring-fleet.toml]
 
-One fresh interpreter imports, in order, what the bare agent has (zenoh, msgspec), then dgvf's
-modules the way `dgvf agent` reaches them (each step's new modules are listed), then loads the
-scenario and builds the agent. After each step it reads the process's private memory
+One fresh interpreter imports, in order, zenoh (all the bare agent imports), msgspec (dgvf's
+wire codec and validation, which the bare agent does not use), then dgvf's modules the way
+`dgvf agent` reaches them (each step's new modules are listed), then loads the scenario and
+builds the agent. After each step it reads the process's private memory
 (Private_Clean + Private_Dirty of /proc/self/smaps_rollup): pages no other agent shares, which
-is what PSS adds per agent in a fleet beyond the shared libraries.
+is about what PSS adds per agent in a fleet (it also counts the few private pages of each
+extension module's mapping, about 0.3 MB for msgspec, which a fleet shares).
 """
 
 from __future__ import annotations

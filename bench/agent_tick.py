@@ -34,7 +34,7 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="evict the caches before every tick")
     args = ap.parse_args()
     evict = bytearray(16 << 20) if args.cold else None
-    lines = bytes(len(range(0, 16 << 20, 64)))
+    lines = bytes(len(range(0, 16 << 20, 64))) if args.cold else b""
     rate = load(args.scenario, []).spec.network.rate_hz
     # long enough that the robot stays inside the workspace its limits derive from the duration
     s = load(args.scenario, [f"duration={5 * args.ticks / rate + 10.0}"])

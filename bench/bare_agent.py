@@ -57,7 +57,7 @@ def main():
         token = s.liveliness().declare_token(f"bare/alive/{i}") if "token" in features else None
         last = [None, None]
         period = 1.0 / rate
-        telemetry_every, stats_every = 5, max(1, round(rate))
+        telemetry_every, stats_every = max(1, round(rate / 5.0)), max(1, round(rate))  # 5 Hz and 1 Hz
         k, ticks, late, ages = 0, 0, 0, []
         while not stop and time.time() < epoch + duration:
             deadline = epoch + k * period

@@ -18,13 +18,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
-from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).parent))
-from sim_step import fleet
+from sim_step import fleet  # bench/ is on the path when this file runs
 
 import dgvf.core.sim as sim_module
 from dgvf.core.integrate import Stepper
