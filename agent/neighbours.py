@@ -26,6 +26,11 @@ from dgvf.runtime.protocol import (
 from dgvf.runtime.schedule import LinkSchedule
 
 
+def believed_speeds(speeds: tuple[float, ...], predict: bool) -> tuple[float, ...]:
+    """The rates receivers predict with: w*' with network.prediction = "nominal", else zeros (held)."""
+    return speeds if predict else (0.0,) * len(speeds)
+
+
 def predicted(w, t_w: float, t: float, speeds) -> tuple[float, ...]:
     """What a receiver takes a neighbour's w to be at t from its sample w at t_w: on the path w
     grows at w*', so w + w*' (t - t_w) (speeds of zero: held; holding when it moves biases the
@@ -138,13 +143,10 @@ class NeighbourTable:
     def active(self) -> int:
         return len(self._active)
 
-    def _speeds(self) -> tuple[float, ...]:
-        return self.speeds if self.predict else (0.0,) * len(self.speeds)
-
     def sums_at(self, t_sim: float) -> tuple[int, tuple[float, ...]]:
         """(d, S): the neighbours in the sum and S_k = sum_j (w_k,j(t) - w*_k,j) for each
         coordinate, every value predicted to t_sim (the fused step's form)."""
-        speeds = self._speeds()
+        speeds = believed_speeds(self.speeds, self.predict)
         S = [0.0] * len(speeds)
         for link in self._active:  # predicted(), inlined: the fused step calls this every substep
             w, age = link.value.w, t_sim - link.value.t_sim
@@ -154,7 +156,7 @@ class NeighbourTable:
 
     def values_at(self, t_sim: float) -> list[list[tuple[float, float]]]:
         """Per coordinate k, [(w_k,j(t), w*_k,j)] for the active neighbours, predicted to t_sim."""
-        speeds = self._speeds()
+        speeds = believed_speeds(self.speeds, self.predict)
         out: list[list[tuple[float, float]]] = [[] for _ in speeds]
         for link in self._active:
             for k, w in enumerate(predicted(link.value.w, link.value.t_sim, t_sim, speeds)):

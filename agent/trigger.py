@@ -25,7 +25,7 @@ from collections import Counter
 
 from dgvf.core.scenario.schema import EventTrigger as EventSpec
 
-from .neighbours import predicted
+from .neighbours import believed_speeds, predicted
 
 
 class EventTrigger:
@@ -49,7 +49,7 @@ class EventTrigger:
 
     def error(self, t: float, w, speeds) -> float:
         """max_k |w_k(t) - predicted_k(t)|, what the receivers get wrong about this agent now."""
-        belief = predicted(self.w_last, self.t_last, t, speeds if self.predict else (0.0,) * len(speeds))
+        belief = predicted(self.w_last, self.t_last, t, believed_speeds(speeds, self.predict))
         return max(abs(a - b) for a, b in zip(w, belief, strict=True))
 
     def due(self, t: float, w, speeds) -> bool:

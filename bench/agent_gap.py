@@ -20,10 +20,10 @@ import tempfile
 from pathlib import Path
 
 from agents import run_bare, run_dgvf
+from bare_agent import FEATURES
 
 HERE = Path(__file__).resolve().parent
-LADDER = ((), ("drain",), ("drain", "command"), ("drain", "command", "telemetry"),
-          ("drain", "command", "telemetry", "token"), ("drain", "command", "telemetry", "token", "imports"))
+LADDER = tuple(FEATURES[:i] for i in range(len(FEATURES) + 1))  # none, then one more at each step
 
 
 def main() -> None:

@@ -10,8 +10,8 @@ bench/agent_gap.py can say where the difference in CPU goes (none of them comput
 
 - ``drain``: rings of 8 per neighbour, taken until empty (one more poll per neighbour per tick);
 - ``command``: one more subscriber polled every tick (dgvf's reconfiguration key);
-- ``telemetry``: a second publisher with 100 bytes every 5th tick and a third with 310 bytes at
-  1 Hz (dgvf's state and stats);
+- ``telemetry``: a second publisher with 100 bytes at 5 Hz and a third with 310 bytes at 1 Hz
+  (dgvf's state and stats at their default rates);
 - ``token``: a liveliness token;
 - ``imports``: dgvf's agent modules imported (and not used): the interpreter's size alone.
 """

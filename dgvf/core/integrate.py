@@ -107,6 +107,7 @@ class FirstSameAsLast:
     def __init__(self, rates: Callable):
         self.rates = rates
         self.held = None   # (t, y, (F, aux)) of rates(t, y), y by identity
+        self._candidates = None  # what to hold after the last step: if accepted, if refused
 
     def forget(self) -> None:
         self.held = None
