@@ -420,7 +420,8 @@ class Agent:
         log(self.i, f"stopping ({stop.reason}) after {self.ticks} ticks, {self.late} late, "
                     f"{self.skipped} skipped; {self.loop.guard_events} refused steps; "
                     f"dropped: {dict(self.rejected) or 'nothing'}"
-                    + (f"; sent {self.sent} ({dict(self.trigger.why)})" if self.trigger is not None else ""))
+                    + (f"; sent {self.sent} ({dict(self.trigger.why)})" if self.trigger is not None else "")
+                    + (f"; robot stopped for {self.robot.stopped_ticks} ticks" if self.robot is not None else ""))
 
 
 def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,

@@ -61,6 +61,7 @@ class Robot:
                                        lookahead=safety.lookahead if self.unicycle else 0.0,
                                        sensing_range=safety.sensing_range)
         self.stopped = True         # no fresh pose: the robot is told to stop
+        self.stopped_ticks = 0      # ticks it was told so (before its first pose too)
         self.filtered = self.sidesteps = 0   # ticks the filter changed the command, or broke a deadlock
         self.nearest = math.inf     # m, the closest robot the sensor saw last
 
@@ -71,8 +72,11 @@ class Robot:
         self.pose_sub = session.declare_subscriber(self.io.pose_key, RingChannel(POSE_RING))
         self.sensed_sub = session.declare_subscriber(self.io.sensed_key, RingChannel(SENSED_RING)) \
             if self.filter is not None else None
+        # not express: the router batches every robot's command towards one plant (a motion-capture
+        # bridge, say); express, 82 of them at once overflowed that link's queue and were dropped
+        # in bursts long enough for the robots' watchdogs to stop them
         self.cmd_pub = session.declare_publisher(self.io.cmd_key, congestion_control=zenoh.CongestionControl.DROP,
-                                                 priority=zenoh.Priority.REAL_TIME, express=True)
+                                                 priority=zenoh.Priority.REAL_TIME)
 
     def receive(self, now: float, t: float) -> None:
         while (sample := self.pose_sub.try_recv()) is not None:
@@ -96,9 +100,24 @@ class Robot:
 
     def accept_sensed(self, payload: bytes, t: float) -> None:
         msg = self.validator.sensed(payload, self.i, self.n)
-        if msg is not None and msg.t_sim <= t + self.admission.lead and (
+        if msg is None:
+            return
+        if not all(self._believable(o) for o in msg.others):
+            self.rejected["out of range"] += 1
+        elif msg.t_sim <= t + self.admission.lead and (
                 self.sensed is None or msg.t_sim > self.sensed[0]):  # never back to an older view
             self.sensed = (msg.t_sim, msg.others)
+
+    def _believable(self, other: list[float]) -> bool:
+        """A sensed robot's velocity, where given, is one a robot can have: its speed within the
+        robots' pose bound and, for unicycles, its turn moving the lookahead point no faster."""
+        n = self.n
+        if len(other) == n + 1:
+            return True
+        bound = self.admission.speed
+        speed = math.sqrt(sum(c * c for c in other[n + 1:2 * n + 1]))
+        la = self.filter.lookahead if self.filter is not None else 0.0
+        return speed <= bound and la * abs(other[2 * n + 1]) <= bound
 
     def fresh(self, t: float) -> bool:
         """Whether the pose (and, with the filter, the sensing) is recent enough to act on; also
@@ -106,6 +125,7 @@ class Robot:
         timeout = self.pose_timeout
         blind = self.filter is not None and (self.sensed is None or t - self.sensed[0] > timeout)
         self.stopped = self.pose is None or t - self.pose.t_sim > timeout or blind
+        self.stopped_ticks += self.stopped
         return not self.stopped
 
     def predicted(self, t: float) -> tuple[tuple[float, ...], float]:
@@ -124,6 +144,20 @@ class Robot:
         if u is not None and t > s:
             x, theta = move(x, theta, u, t - s, self.unicycle)
         return x, theta
+
+    def acting(self, t: float) -> tuple[float, ...]:
+        """The command the robot executes at time t (zero before the first)."""
+        u = (0.0,) * self.io.command_size
+        for t_acts, uc in self.history:
+            if t_acts > t:
+                break
+            u = uc
+        return u
+
+    def _point_velocity(self, u: tuple[float, ...], theta: float) -> tuple[float, ...]:
+        """How a unicycle's command moves its lookahead point."""
+        ux, uy = unicycle_to_point(u[0], u[1], theta, self.filter.lookahead)
+        return (ux, uy) if self.n == 2 else (ux, uy, u[2])
 
     def command(self, loop, t: float, ready: bool, start: tuple) -> tuple[float, ...]:
         """The command for the tick from t: the motion the closed loop made over it from
@@ -156,18 +190,24 @@ class Robot:
         # the command acts after the latency and holds for a period; the positions are already old
         tau = horizon(t - t_sensed, self.latency, self.period)
         n, la = self.n, self.filter.lookahead
+        # velocities when sensed, where the sensor measures them: ours is the command then in force
+        theirs = [tuple(o[n + 1:2 * n + 1]) if len(o) > n + 1 else None for o in others]
+        own = self.acting(t_sensed)
         if self.unicycle:  # filter the point ahead of the robot, which moves like a single integrator
             theta = y[n]
-            ux, uy = unicycle_to_point(u[0], u[1], theta, la)
-            u_point = (ux, uy) if n == 2 else (ux, uy, u[2])
+            u_point = self._point_velocity(u, theta)
+            own = self._point_velocity(own, theta)
             mine = unicycle_point(0.0, 0.0, theta, la)
             rel = []
-            for o in others:
+            for k, o in enumerate(others):
                 jx, jy = unicycle_point(o[0], o[1], o[n], la)  # the other's point, relative to our centre
                 rel.append((jx - mine[0], jy - mine[1], *o[2:n]))
+                if theirs[k] is not None:   # the other's point: its centre's velocity, turned by omega
+                    v, w = theirs[k], o[2 * n + 1]
+                    theirs[k] = (v[0] - la * w * math.sin(o[n]), v[1] + la * w * math.cos(o[n]), *v[2:])
         else:
             u_point, rel = u, [tuple(o[:n]) for o in others]
-        out = self.filter(u_point, rel, tau)
+        out = self.filter(u_point, rel, tau, own, theirs)
         self.nearest = out.nearest
         if out.active or out.u != tuple(u_point):
             self.filtered += 1

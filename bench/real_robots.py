@@ -7,7 +7,8 @@ Each row is one `dgvf run` with every robot its own process, a real router and t
 and the motion-capture system (commands act after `plant.latency_ms`, poses carry
 `plant.pose_noise_std` of noise), and the agents only read poses and send commands. Printed:
 converged_at, the final path and coordination errors, the closest two robots came over the
-run, and the samples in which a pair was closer than the safety distance (when the filter is on).
+run (in the monitor's samples, and, with the external plant, in the true positions at every plant
+tick), and the samples in which a pair was closer than the safety distance (when the filter is on).
 
 Then the cost of the CBF filter per call, in-process, against the number of robots sensed.
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import statistics
 import sys
 import tempfile
@@ -62,12 +64,16 @@ def case(name: str, spec: dict, duration: float | None, out: Path, time_scale: f
     finally:
         run.stop()
     final, safety = summary["final"], summary["safety"]
+    plant_log = out / "logs" / "plant.log"
+    found = re.search(r"closest pair \(true positions, every tick\): ([0-9.e+-]+|inf) m",
+                      plant_log.read_text()) if plant_log.exists() else None
     coord = [c for c in final["coord_error_max"] if c is not None]
     return {"case": name, "exit": code, "status": summary["status"], "converged_at": summary["converged_at"],
             "path": final["path_error_max"], "coord": max(coord) if coord else float("nan"),
             "filtered_ticks": summary["messages"]["safety_filter"]["ticks_changed"],
             "sidesteps": summary["messages"]["safety_filter"]["sidesteps"],
             "min_distance": safety["min_distance"], "distance": safety["distance"],
+            "true_min_distance": float(found.group(1)) if found else None,
             "samples_closer": safety["samples_with_violations"], "stopped": safety["stopped_at_the_end"],
             "died": summary["processes"]["died"]}
 
@@ -77,8 +83,9 @@ def _num(x, fmt: str) -> str:
     return "n/a" if x is None else format(x, fmt)
 
 
-def filter_cost(repeats: int = 5, calls: int = 20000) -> list[tuple[int, float]]:
-    """Microseconds per filter call with k robots sensed around a robot heading into them."""
+def filter_cost(repeats: int = 5, calls: int = 20000) -> list[tuple[int, float, float]]:
+    """Microseconds per filter call with k robots sensed around a robot heading into them: from
+    positions alone, and with velocities (the robot moving at its command, the others standing)."""
     import math
 
     from dgvf.core.safety import SafetyFilter
@@ -88,13 +95,16 @@ def filter_cost(repeats: int = 5, calls: int = 20000) -> list[tuple[int, float]]
     for k in (0, 1, 2, 4, 8):
         others = [(0.15 * math.cos(2 * math.pi * j / max(k, 1)) + 0.05, 0.15 * math.sin(2 * math.pi * j / max(k, 1)))
                   for j in range(k)]
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            for _ in range(calls):
-                f((0.2, 0.0), others)
-            times.append((time.perf_counter() - t0) / calls * 1e6)
-        out.append((k, statistics.median(times)))
+        medians = []
+        for velocities in ({}, {"own": (0.2, 0.0), "theirs": [(0.0, 0.0)] * k}):
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                for _ in range(calls):
+                    f((0.2, 0.0), others, **velocities)
+                times.append((time.perf_counter() - t0) / calls * 1e6)
+            medians.append(statistics.median(times))
+        out.append((k, *medians))
     return out
 
 
@@ -116,16 +126,17 @@ def main() -> None:
             rows.append(row)
             print(json.dumps(row), flush=True)
         print("\n| case | status | converged at (s) | final path (m) | final coord | closest pair (m) "
-              "| samples closer than D | ticks the filter changed (sidesteps) |")
-        print("|---|---|---|---|---|---|---|---|")
+              "| closest, every plant tick (m) | samples closer than D | ticks the filter changed (sidesteps) |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             conv = "never" if r["converged_at"] is None else f"{r['converged_at']:.2f}"
             closer = f"{r['samples_closer']} (D = {r['distance']:g} m)" if r["distance"] else "(no filter)"
             print(f"| {r['case']} | {r['status']} | {conv} | {_num(r['path'], '.2e')} | {_num(r['coord'], '.2e')} "
-                  f"| {_num(r['min_distance'], '.3f')} | {closer} | {r['filtered_ticks']} ({r['sidesteps']}) |")
-    print("\nCBF filter per call (median of 5 x 20000 calls):")
-    for k, us in filter_cost():
-        print(f"  {k} robots sensed: {us:.2f} us")
+                  f"| {_num(r['min_distance'], '.3f')} | {_num(r['true_min_distance'], '.3f')} | {closer} "
+                  f"| {r['filtered_ticks']} ({r['sidesteps']}) |")
+    print("\nCBF filter per call (median of 5 x 20000 calls): positions only, with velocities")
+    for k, alone, moving in filter_cost():
+        print(f"  {k} robots sensed: {alone:.2f} us, {moving:.2f} us")
     sys.stdout.flush()
 
 

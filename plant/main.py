@@ -49,7 +49,9 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
     try:
         io = [RobotIO(s, i) for i in range(s.count)]
         drop = zenoh.CongestionControl.DROP
-        pose_pubs = [session.declare_publisher(r.pose_key, congestion_control=drop, express=True) for r in io]
+        # not express: every robot's pose goes out at once, and batched they fit in one or two
+        # batches of the link's queue instead of one batch each (dropped once the queue is full)
+        pose_pubs = [session.declare_publisher(r.pose_key, congestion_control=drop) for r in io]
         sensed_pubs = [session.declare_publisher(r.sensed_key, congestion_control=drop) for r in io] \
             if safety.distance > 0 else None
         cmds = [session.declare_subscriber(r.cmd_key, RingChannel(8)) for r in io]
@@ -67,10 +69,13 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
         gc.freeze()
         lead = 2 * period + s.spec.limits.clock_skew * time_scale
         t_prev = k * period
+        ages, missed = [], 0
+        closest = (math.inf, 0.0)    # (m, t): the closest two robots came, true positions, every tick
         while stop.wait_until(epoch + k * period_wall):
             behind = time.time() - (epoch + k * period_wall)
             if behind > period_wall:  # missed ticks: integrate over them, publish the present
                 k += int(behind / period_wall)
+                missed += int(behind / period_wall)
             t = k * period
             for i, sub in enumerate(cmds):
                 while (sample := sub.try_recv()) is not None:
@@ -85,8 +90,10 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
                     # the latency counts from the command's own time, whatever this loop's rate:
                     # a robot polled at 25 Hz must not add 40 ms of its own
                     robot.command(min(cmd.t_sim, t), cmd.u)
+                    ages.append(t - cmd.t_sim)
             fleet.step(t_prev, t - t_prev)
             t_prev = t
+            closest = min(closest, (fleet.min_distance(), t))   # the truth the monitor's samples can miss
             poses = [fleet.measured(i) for i in range(s.count)]
             for i, (p, theta) in enumerate(poses):
                 pose_pubs[i].put(io[i].encode_pose(t, p, theta), attachment=io[i].attachment)
@@ -96,7 +103,17 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
                     sensed_pubs[i].put(protocol.encode(msg))
             k += 1
         token.undeclare()
-        log(f"stopping ({stop.reason}); dropped commands: {dict(validator.rejected) or 'none'}")
+        late = sum(r.late for r in fleet.robots)
+        superseded = sum(r.superseded for r in fleet.robots)
+        log(f"stopping ({stop.reason}); dropped commands: {dict(validator.rejected) or 'none'}; "
+            f"{late} came after their time (acted from their arrival), {superseded} never acted (a newer one was due); "
+            f"watchdog stops: {sum(r.watchdog for r in fleet.robots)}; missed ticks {missed}")
+        log(f"closest pair (true positions, every tick): {closest[0]:.4f} m at t = {closest[1]:.2f} s "
+            f"(safety distance {safety.distance:g} m)")
+        ages.sort()
+        if ages:
+            log(f"command age at arrival (sim ms): p50 {1e3 * ages[len(ages) // 2]:.0f}, "
+                f"p99 {1e3 * ages[int(0.99 * len(ages))]:.0f}, max {1e3 * ages[-1]:.0f}")
         return 0
     finally:
         session.close()

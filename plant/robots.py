@@ -5,7 +5,8 @@ to its model's limits (v_max, omega_max, climb_max of the scenario's [robot]), a
 command has arrived for ``command_timeout`` (a real robot's watchdog). A unicycle moves on the
 exact arc of constant (v, omega) over a step; a single integrator in a straight line. Measured
 poses carry seeded Gaussian noise. The sensor of robot i sees the robots within
-``sensing_range``: their positions relative to robot i and their headings.
+``sensing_range``: their positions relative to robot i, their headings and their velocities (as
+a motion-capture system reports them; without noise).
 
 Times are simulated seconds on the shared clock; plain Python floats (no numpy).
 """
@@ -37,6 +38,9 @@ class Robot:
     last_stamp: float = -math.inf        # the newest command stamp taken (older ones arrive stale)
     queue: deque = field(default_factory=deque)   # (t_apply, u)
     stopped: bool = True
+    late: int = 0           # commands that came after the moment they were to act (acted from arrival)
+    superseded: int = 0     # commands that never acted: a newer one was due by the time they came
+    watchdog: int = 0       # times the watchdog stopped the robot (no command for command_timeout)
 
     def saturate(self, u: tuple[float, ...]) -> tuple[float, ...]:
         return saturate(u, self.unicycle, self.v_max, self.omega_max, self.climb_max)
@@ -46,14 +50,36 @@ class Robot:
         self.last_command = t
         self.queue.append((t + self.latency, self.saturate(u)))
 
+    def velocity(self) -> list[float]:
+        """The robot's present velocity in the world frame and its turn rate: [vx, vy(, vz), omega]."""
+        if self.stopped:
+            return [0.0] * (self.n + 1)
+        if not self.unicycle:
+            return [*self.u, 0.0]
+        v = self.u[0]
+        out = [v * math.cos(self.theta), v * math.sin(self.theta)]
+        if self.n == 3:
+            out.append(self.u[2] if len(self.u) == 3 else 0.0)
+        return [*out, self.u[1]]
+
     def step(self, t: float, dt: float) -> None:
         """Move from t to t + dt, each command from the moment it acts (within the step too)."""
         end = t + dt
+        first = True
         while True:
+            due = 0
             while self.queue and self.queue[0][0] <= t + 1e-12:
-                self.u = self.queue.popleft()[1]
+                t_acts, self.u = self.queue.popleft()
+                due += 1
+                if first and t_acts < t - 1e-9:
+                    self.late += 1
+            self.superseded += max(0, due - 1)
+            first = False
             until = min(end, self.queue[0][0]) if self.queue else end
+            was = self.stopped
             self.stopped = t - self.last_command > self.command_timeout or not self.u
+            if self.stopped and not was:
+                self.watchdog += 1
             if not self.stopped and until > t:
                 x, self.theta = move(tuple(self.x), self.theta, self.u, until - t, self.unicycle)
                 self.x[:] = x
@@ -91,14 +117,15 @@ class Fleet:
         return p, theta
 
     def sensed(self, i: int, poses: list[tuple[tuple[float, ...], float]]) -> list[list[float]]:
-        """What robot i's sensor sees, from the measured poses: [dx, dy(, dz), theta] per robot in range."""
+        """What robot i's sensor sees, from the measured poses: [dx, dy(, dz), theta, vx, vy(, vz),
+        omega] per robot in range (velocities in the world frame)."""
         pi = poses[i][0]
         out = []
         for j, (pj, th) in enumerate(poses):
             if j != i:
                 d = [a - b for a, b in zip(pj, pi, strict=True)]
                 if math.sqrt(sum(c * c for c in d)) <= self.sensing_range:
-                    out.append([*d, th])
+                    out.append([*d, th, *self.robots[j].velocity()])
         return out
 
     def min_distance(self) -> float:

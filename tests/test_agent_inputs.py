@@ -96,13 +96,15 @@ def robot_pose(draw, i: int, t: float, n: int):
 
 @st.composite
 def sensed(draw, i: int, t: float, n: int):
-    others = draw(st.lists(st.lists(number, min_size=n + 1, max_size=n + 1), max_size=5))
+    size = draw(st.sampled_from([n + 1, 2 * n + 2]))   # positions and headings, or also velocities
+    others = draw(st.lists(st.lists(number, min_size=size, max_size=size), max_size=5))
     return P.encode(P.Sensed(P.VERSION, i, draw(counter), draw(st.one_of(st.just(t), number)), WALL0 + t, others))
 
 
 SCENARIOS = [("paper-experiment-circle", []), ("paper-enclosing", []),
              ("paper-experiment-circle", ["plant.kind=external", "safety.distance=0.05"]),
-             ("enclosing-wave", ["plant.kind=external", "safety.distance=0.5"])]
+             ("enclosing-wave", ["plant.kind=external", "safety.distance=0.5"]),
+             ("paper-formation", ["plant.kind=external", "safety.distance=0.5"])]   # single integrators, 3D
 
 
 @pytest.mark.parametrize("scenario, overrides", SCENARIOS)
@@ -141,3 +143,34 @@ def test_the_guard_holds_the_last_good_state_when_a_step_fails():
     agent.loop.target = good
     agent.tick(1, agent.period, WALL0 + agent.period)
     assert not agent.loop.holding and agent.loop.y != before
+
+
+@pytest.mark.parametrize("scenario, model", [("paper-formation", "single integrators in 3D"),
+                                             ("paper-experiment-circle", "unicycles in 2D")])
+def test_the_filter_acts_on_sensed_velocities(scenario, model):
+    """Robots sensed all around, with their velocities (2n + 2 numbers each): the agent filters
+    its command with them every tick once it runs, and the command stays finite."""
+    s = load(scenario, ["plant.kind=external", "safety.distance=0.05", "safety.sensing_range=5"])
+    agent = Agent(s, 1, 1.0)
+    n, y = s.n, s.initial_state(1)
+    if agent.estimator is not None:
+        agent.estimator.update(0.0, s.target_motion.position(0.0))
+    agent.start(WALL0, 0)
+    around = []
+    for axis in range(n):
+        for sign in (1.0, -1.0):
+            r = [0.0] * n
+            r[axis] = 0.1 * sign
+            around.append([*r, 0.0, *[0.05] * n, 0.1])   # heading, velocity, turn rate
+    commands = []
+    for k in range(round(2 * s.spec.network.neighbour_timeout * s.spec.network.rate_hz)):
+        t = k * agent.period
+        agent.robot.accept_pose(P.encode(P.RobotPose(P.VERSION, 1, 7, k + 1, t, WALL0 + t, list(y[:n]), y[n])),
+                                WALL0 + t, t)
+        agent.robot.accept_sensed(P.encode(P.Sensed(P.VERSION, 1, k, t, WALL0 + t, around)), t)
+        out = agent.tick(k, t, WALL0 + t)
+        commands.append(out.command)
+    assert agent.robot.filtered > 0, model
+    assert all(c is not None for c in commands)
+    u = agent.robot.history[-1][1]
+    assert all(math.isfinite(c) for c in u), u

@@ -37,11 +37,30 @@ def test_a_robot_without_commands_stops():
     assert r.stopped and r.x[0] == pytest.approx(0.31)  # moved until the watchdog, then stood
 
 
+def test_the_plant_counts_late_and_superseded_commands_and_watchdog_stops():
+    r = Robot(2, unicycle=False, x=[0.0, 0.0], theta=0.0, command_timeout=0.3)
+    r.command(0.0, (1.0, 0.0))
+    r.step(0.0, 0.04)
+    r.command(0.01, (0.5, 0.0))    # stamped 0.01, arrives after the robot moved past it
+    r.command(0.02, (0.2, 0.0))    # due too: only the newest acts
+    r.step(0.04, 0.04)
+    assert (r.late, r.superseded, r.watchdog) == (2, 1, 0) and r.u == (0.2, 0.0)   # both late, one never acted
+    for k in range(2, 20):
+        r.step(0.04 * k, 0.04)
+    assert r.stopped and r.watchdog == 1
+
+
 def test_the_sensor_sees_the_robots_in_range_relative_to_the_robot():
     s = load("paper-experiment-circle", ["safety.sensing_range=0.5", "safety.distance=0.1"])
     fleet = Fleet(s)
     poses = [((0.0, 0.0), 0.1), ((0.3, 0.4), 0.2), ((1.0, 0.0), 0.3), ((0.0, -0.2), 0.4), ((5.0, 5.0), 0.5)]
-    assert fleet.sensed(0, poses) == [[0.3, 0.4, 0.2], [0.0, -0.2, 0.4]]
+    # every robot stands (no command yet): velocity and turn rate zero
+    assert fleet.sensed(0, poses) == [[0.3, 0.4, 0.2, 0.0, 0.0, 0.0], [0.0, -0.2, 0.4, 0.0, 0.0, 0.0]]
+    fleet.robots[1].theta = 0.5
+    fleet.robots[1].command(0.0, (0.2, 0.1))   # a unicycle: v, omega
+    fleet.step(0.0, 0.01)
+    v = fleet.sensed(0, poses)[0][3:]
+    assert v == pytest.approx([0.2 * math.cos(fleet.robots[1].theta), 0.2 * math.sin(fleet.robots[1].theta), 0.1])
 
 
 def test_the_agent_predicts_its_robots_pose_from_the_commands_it_sent():

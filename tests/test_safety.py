@@ -74,10 +74,11 @@ def test_the_unicycle_lookahead_map_is_invertible():
 # --- sampled data: the filter as robots run it -------------------------------------------------
 
 def simulate_sampled(f: SafetyFilter, starts, goals, unicycle: bool, period=0.04, age=0.04, latency=0.03,
-                     speed=20.0, omega_max=math.inf, duration=6.0, dt=0.002, sampled=True):
+                     speed=20.0, omega_max=math.inf, duration=6.0, dt=0.002, sampled=True, velocities=False):
     """Robots driving to goals at ``speed``, each acting every ``period`` on the others' positions
-    sensed ``age`` ago, its command taking effect ``latency`` later and held (as `dgvf plant` moves
-    them); returns the closest two centres came and the final positions."""
+    sensed ``age`` ago (with ``velocities``, also their velocities then, and its own), its command
+    taking effect ``latency`` later and held (as `dgvf plant` moves them); returns the closest two
+    centres came and the final positions."""
     from dgvf.core.kinematics import move, saturate
     from dgvf.core.safety import unicycle_point
 
@@ -90,9 +91,13 @@ def simulate_sampled(f: SafetyFilter, starts, goals, unicycle: bool, period=0.04
     closest, t, next_tick = math.inf, 0.0, 0.0
     la = f.lookahead
     while t < duration:
-        history.append((t, list(poses)))
+        history.append((t, list(poses), list(acting)))
         if t >= next_tick - 1e-12:
-            seen_t, seen = max((h for h in history if h[0] <= t - age + 1e-12), default=history[0], key=lambda h: h[0])
+            seen_t, seen, moving = max((h for h in history if h[0] <= t - age + 1e-12), default=history[0],
+                                       key=lambda h: h[0])
+
+            def velocity(j, th, moving=moving):   # robot j's filtered point's velocity when sensed
+                return unicycle_to_point(*moving[j], th, la) if unicycle else moving[j]
             horizon = (t - seen_t) + latency + period if sampled else 0.0
             for i, ((x, th), g) in enumerate(zip(poses, goals, strict=True)):
                 d = (g[0] - x[0], g[1] - x[1])
@@ -103,18 +108,22 @@ def simulate_sampled(f: SafetyFilter, starts, goals, unicycle: bool, period=0.04
                     u_nom = (min(speed, 2.0 * dist) * max(0.0, math.cos(err)), 8.0 * err)
                     point = unicycle_to_point(*u_nom, th, la)
                     mine = unicycle_point(0.0, 0.0, th, la)
-                    rel = []
+                    rel, theirs = [], []
                     for j, (xj, thj) in enumerate(seen):
                         if j != i and math.dist(xj, seen[i][0]) <= f.sensing_range:
                             pj = unicycle_point(xj[0] - seen[i][0][0], xj[1] - seen[i][0][1], thj, la)
                             rel.append((pj[0] - mine[0], pj[1] - mine[1]))
-                    out = f(point, rel, horizon)
+                            theirs.append(velocity(j, thj))
+                    own = velocity(i, th) if velocities else None
+                    out = f(point, rel, horizon, own, theirs)
                     u = f.unicycle(out, th, omega_max=omega_max)
                 else:
                     s = min(speed, 2.0 * dist) / dist if dist > 0 else 0.0
-                    rel = [(xj[0] - seen[i][0][0], xj[1] - seen[i][0][1]) for j, (xj, _) in enumerate(seen)
-                           if j != i and math.dist(xj, seen[i][0]) <= f.sensing_range]
-                    u = f((d[0] * s, d[1] * s), rel, horizon).u
+                    near = [j for j, (xj, _) in enumerate(seen)
+                            if j != i and math.dist(xj, seen[i][0]) <= f.sensing_range]
+                    rel = [(seen[j][0][0] - seen[i][0][0], seen[j][0][1] - seen[i][0][1]) for j in near]
+                    own = velocity(i, 0.0) if velocities else None
+                    u = f((d[0] * s, d[1] * s), rel, horizon, own, [velocity(j, 0.0) for j in near]).u
                 queues[i].append((t + latency, saturate(u, unicycle, omega_max=omega_max)))
             next_tick += period
         for i in range(n_robots):
@@ -128,8 +137,9 @@ def simulate_sampled(f: SafetyFilter, starts, goals, unicycle: bool, period=0.04
     return closest, [p for p, _ in poses]
 
 
+@pytest.mark.parametrize("velocities", [False, True])
 @pytest.mark.parametrize("unicycle", [False, True])
-def test_fast_robots_sampled_at_25_hz_keep_the_distance(unicycle):
+def test_fast_robots_sampled_at_25_hz_keep_the_distance(unicycle, velocities):
     """Robots at 20 m/s, acting at 25 Hz on positions 40 ms old with 30 ms of latency (metres per
     tick, as paper-formation's robots move): the continuous-time filter alone lets them through
     each other; the sampled-data guards (the rate and the speed cap) keep them D apart."""
@@ -137,12 +147,60 @@ def test_fast_robots_sampled_at_25_hz_keep_the_distance(unicycle):
     starts, goals = [(-10.0, 0.0), (10.0, 0.01), (0.0, -10.0)], [(10.0, 0.0), (-10.0, 0.0), (0.0, 10.0)]
     omega = 20.0 if unicycle else math.inf
     closest, _ = simulate_sampled(SafetyFilter(distance=0.5, gamma=2.0, **kw), starts, goals, unicycle,
-                                  omega_max=omega)
+                                  omega_max=omega, velocities=velocities)
     assert closest >= 0.5
     # without the horizon (the continuous-time filter) the same robots come closer than D
     closest_naive, _ = simulate_sampled(SafetyFilter(distance=0.5, gamma=2.0, **kw), starts, goals, unicycle,
-                                        omega_max=omega, sampled=False)
+                                        omega_max=omega, sampled=False, velocities=velocities)
     assert closest_naive < 0.5
+
+
+def test_with_velocities_a_column_travels_at_its_speed():
+    """Robot i 0.6 m behind j, both moving at 3 m/s in the direction from i to j: from rest the
+    filter lets i approach j at only gamma h / (4 d); knowing that j moves away as fast, it lets i
+    keep going."""
+    f = SafetyFilter(distance=0.5, gamma=6.0)
+    r, v = (0.6, 0.0), (3.0, 0.0)
+    held = f(v, [r])
+    assert held.u[0] == pytest.approx(6.0 * (0.36 - 0.25) / (4 * 0.6))
+    free = f(v, [r], own=v, theirs=[v])
+    assert free.u == pytest.approx(v) and free.active == 0
+    # but not faster than the barrier allows on top of j's motion
+    fast = f((5.0, 0.0), [r], own=v, theirs=[v])
+    assert fast.u[0] == pytest.approx(3.0 + 6.0 * (0.36 - 0.25) / (4 * 0.6))
+
+
+vectors = st.tuples(st.floats(-3, 3), st.floats(-3, 3))
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.tuples(st.floats(-2, 2), st.floats(-2, 2)), vectors, vectors, vectors, vectors)
+def test_two_robots_filtering_with_velocities_keep_the_pair_barrier(r, v_i, v_j, nom_i, nom_j):
+    """Each robot takes half of the pair's slack from the present motion (or from rest, both
+    alike): together their commands satisfy dh/dt >= -gamma h, whatever they wanted."""
+    f = SafetyFilter(distance=0.2, gamma=2.0)
+    if math.hypot(*r) <= 0.2:
+        return
+    minus = (-r[0], -r[1])
+    u_i = f(nom_i, [r], own=v_i, theirs=[v_j]).u
+    u_j = f(nom_j, [minus], own=v_j, theirs=[v_i]).u
+    h = r[0] ** 2 + r[1] ** 2 - 0.04
+    h_dot = 2.0 * (r[0] * (u_j[0] - u_i[0]) + r[1] * (u_j[1] - u_i[1]))
+    assert h_dot >= -2.0 * h - 1e-6 * (1.0 + h)
+
+
+def test_a_translating_formation_is_held_back_from_rest_but_not_with_velocities():
+    """Three robots in a column 0.7 m apart, all sent 20 m along the column (a rigid
+    translation, as paper-formation's letters move): from rest the filter slows the followers to
+    the barrier's rate; with velocities the column arrives together and keeps its spacing."""
+    f = SafetyFilter(distance=0.5, gamma=2.0, sensing_range=5.0)
+    starts = [(0.0, 0.0), (0.7, 0.0), (1.4, 0.0)]
+    goals = [(x + 20.0, y) for x, y in starts]
+    closest, end = simulate_sampled(f, starts, goals, False, speed=3.0, duration=10.0, velocities=True)
+    assert closest >= 0.5
+    assert all(math.dist(p, g) < 0.05 for p, g in zip(end, goals, strict=True))
+    _, held = simulate_sampled(f, starts, goals, False, speed=3.0, duration=10.0)
+    assert max(math.dist(p, g) for p, g in zip(held, goals, strict=True)) > 1.0
 
 
 def test_a_unicycle_at_its_turn_limit_keeps_the_constraints():

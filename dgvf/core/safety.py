@@ -16,6 +16,23 @@ pass, a few passes for several). Unicycles are filtered at a point ``lookahead``
 centre, which moves like a single integrator, (u_x, u_y) = (v cos th - l w sin th, v sin th +
 l w cos th), with D grown by twice the lookahead so that the centres keep D apart.
 
+Moving neighbours. With positions alone every neighbour is taken as standing still, so a robot
+may move towards the one ahead of it only at the barrier's rate, even while that one moves away as
+fast: a formation that travels (paper-formation's letters translate at 3 m/s) is held back. When
+the sensor also reports the others' velocities v_j (motion capture does), each robot takes half of
+the pair's slack from the present motion instead of from rest, as reciprocal velocity obstacles
+do: with v_i its own velocity,
+
+    -2 r_j . u >= -(gamma / 2) h_j - r_j . (v_i + v_j),
+
+which for the two robots together is again 2 r_j . (u_j - u_i) >= -gamma h_j, and which keeping
+the present velocity (u = v_i) satisfies whenever the pair's present motion does (dh/dt =
+2 r_j . (v_j - v_i) >= -gamma h_j). A pair whose present motion already breaks that falls back to
+the rule from rest, on both sides (both robots see the same r_j, v_i and v_j), so that it is
+pushed back inside and a stop stays allowed. Robots in a rigid formation then keep their common
+motion; the price is that a robot must not brake towards a follower faster than the follower's
+own half can absorb.
+
 Sampled data. That condition holds in continuous time; a robot acts on a sensed position that is
 already ``age`` old, through an actuation latency, and holds each command for a period, so a
 command is in force up to a horizon tau = age + latency + period after the positions it was
@@ -31,8 +48,9 @@ computed from. Two guards make the guarantee hold at that rate (docs/real-robots
 
 A robot cannot always do what the filter asks: a unicycle's turn rate is limited, and turning the
 point sideways at speed s takes omega = s / lookahead. ``unicycle`` then keeps the clipped
-omega and chooses the speed v in the interval where every constraint still holds; a stop
-(v = omega = 0) always satisfies them while no pair is closer than D (every b_j <= 0).
+omega and chooses the speed v in the interval where every constraint still holds, or stops
+(v = omega = 0), which satisfies every constraint from rest while no pair is closer than D
+(b_j <= 0).
 
 Where convergence is lost (see docs/real-robots.md): the filter can only slow or turn a robot.
 If two robots' formation places lie closer than D, they never reach them; and when a nominal
@@ -96,23 +114,38 @@ class SafetyFilter:
             return math.inf
         return max(0.0, self.sensing_range - self.keep) / (4.0 * horizon)
 
-    def constraints(self, others: list[tuple[float, ...]], gamma: float | None = None
+    def constraints(self, others: list[tuple[float, ...]], gamma: float | None = None,
+                    own: tuple[float, ...] | None = None, theirs: list | None = None
                     ) -> list[tuple[tuple[float, ...], float]]:
+        """The rows (a_j, b_j) of a_j . u >= b_j: from rest, or, for the robots whose velocity
+        ``theirs[j]`` is known (and with ``own``, this robot's), from the present motion."""
         D2 = self.keep * self.keep
         g = self.gamma if gamma is None else gamma
-        return [(tuple(-2.0 * c for c in r), -0.5 * g * (_dot(r, r) - D2)) for r in others]
+        rows = []
+        for j, r in enumerate(others):
+            h = _dot(r, r) - D2
+            b = -0.5 * g * h
+            vj = theirs[j] if theirs is not None and own is not None else None
+            if vj is not None:
+                rel = _dot(r, vj) - _dot(r, own)          # dh/dt / 2 of the present motion
+                if g * h + 2.0 * rel >= 0.0:            # it keeps the barrier: share from it
+                    b -= _dot(r, own) + _dot(r, vj)
+            rows.append((tuple(-2.0 * c for c in r), b))
+        return rows
 
-    def __call__(self, u_nom: tuple[float, ...], others: list[tuple[float, ...]], horizon: float = 0.0) -> Filtered:
+    def __call__(self, u_nom: tuple[float, ...], others: list[tuple[float, ...]], horizon: float = 0.0,
+                 own: tuple[float, ...] | None = None, theirs: list | None = None) -> Filtered:
         """The safe velocity for relative positions ``others`` of the sensed robots (same
         dimension as u_nom; for unicycles, of their lookahead points), for a command in force up
-        to ``horizon`` seconds after they were sensed (0: continuous time)."""
+        to ``horizon`` seconds after they were sensed (0: continuous time). ``own`` is this
+        robot's velocity and ``theirs`` the others' (None where unknown) when they were sensed."""
         nearest = min((math.sqrt(_dot(r, r)) for r in others), default=math.inf)
         cap = self.speed_cap(horizon)
         nominal = math.sqrt(_dot(u_nom, u_nom))
         if nominal > cap:   # scaling towards 0 keeps every constraint that 0 satisfies
             u_nom = tuple(c * cap / nominal for c in u_nom)
             nominal = cap
-        rows = [(a, b) for a, b in self.constraints(others, self.rate(horizon)) if _dot(a, a) > 0.0]
+        rows = [(a, b) for a, b in self.constraints(others, self.rate(horizon), own, theirs) if _dot(a, a) > 0.0]
         u, lam = self._solve(list(u_nom), rows)
         active = sum(1 for x in lam if x > 0.0)
         speed = math.sqrt(_dot(u, u))

@@ -23,6 +23,11 @@ import time
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 # Reconnect quickly: every period the router is away, the fleet is blind.
 RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
+# Batches a link may queue per priority (Zenoh's default: 2). A process that gets no CPU for a few
+# milliseconds, as 80 robot processes on 2 cores do, otherwise finds its queue full and drops every
+# put after 1 ms (wait_before_drop): 2 % of the coordination messages and bursts of a robot's
+# commands long enough for its watchdog to stop it. Batches are allocated only when used.
+TX_QUEUE = {"real_time": 8, "data": 8}
 EPOCH_HORIZON = 120.0         # s: a start signal further ahead than this is not believed
 EPOCH_MAX_AGE = 7 * 86400.0   # s: a restart a week into a run still gets its epoch
 
@@ -37,6 +42,8 @@ def config(mode: str, connect: list[str] = (), listen: list[str] = (), config_fi
         c = zenoh.Config.from_env()
     else:
         c = zenoh.Config()
+        for priority, batches in TX_QUEUE.items():
+            c.insert_json5(f"transport/link/tx/queue/size/{priority}", str(batches))
     c.insert_json5("mode", json.dumps(mode))
     c.insert_json5("scouting/multicast/enabled", "false")
     if connect:

@@ -223,7 +223,8 @@ class Command(msgspec.Struct, array_like=True, frozen=True):
 
 class Sensed(msgspec.Struct, array_like=True, frozen=True):
     """What a robot's sensor sees, on ``robot/<id>/sensed``: the other robots within range, each as
-    its position relative to this robot and its heading ([dx, dy(, dz), theta])."""
+    its position relative to this robot and its heading, and where the sensor measures it, its
+    velocity in the world frame and its turn rate ([dx, dy(, dz), theta(, vx, vy(, vz), omega)])."""
 
     v: int
     id: int
@@ -503,7 +504,7 @@ class Validator:
             return None
         if msg.id != sender:
             return self.reject("sender does not match key")
-        if len(msg.others) > MAX_SENSED or any(len(o) != n + 1 for o in msg.others):
+        if len(msg.others) > MAX_SENSED or any(len(o) not in (n + 1, 2 * n + 2) for o in msg.others):
             return self.reject("wrong length")
         if msg.seq < 0:
             return self.reject("bad counter")
