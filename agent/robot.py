@@ -25,7 +25,7 @@ import math
 from collections import deque
 
 from dgvf.core.kinematics import command_between, move, saturate
-from dgvf.core.safety import SafetyFilter, horizon, unicycle_point, unicycle_to_point
+from dgvf.core.safety import SafetyFilter, horizon, point_velocity, unicycle_point, unicycle_to_point
 from dgvf.core.scenario.build import Scenario
 from dgvf.runtime.admission import PoseAdmission
 from dgvf.runtime.protocol import Validator
@@ -54,12 +54,13 @@ class Robot:
         # the commands sent, (t_acts, u as the robot executes it): enough for the oldest usable pose
         self.history = deque(maxlen=math.ceil((self.pose_timeout + self.latency) / self.period) + 2)
         self.pose = None            # the newest admitted pose (robot_io.Pose)
-        self.sensed = None          # (t_sim, others) from the robot's sensor
+        self.sensed = None          # the newest Sensed message from the robot's sensor
         self.filter = None
         if safety.distance > 0:
             self.filter = SafetyFilter(safety.distance, safety.gamma,
                                        lookahead=safety.lookahead if self.unicycle else 0.0,
-                                       sensing_range=safety.sensing_range)
+                                       sensing_range=safety.sensing_range,
+                                       stop_horizon=horizon(1.0 / safety.sensed_rate_hz, self.latency, self.period))
         self.stopped = True         # no fresh pose: the robot is told to stop
         self.stopped_ticks = 0      # ticks it was told so (before its first pose too)
         self.filtered = self.sidesteps = 0   # ticks the filter changed the command, or broke a deadlock
@@ -102,28 +103,28 @@ class Robot:
         msg = self.validator.sensed(payload, self.i, self.n)
         if msg is None:
             return
-        if not all(self._believable(o) for o in msg.others):
+        n = self.n
+        moving = [o[n + 1:] for o in msg.others if len(o) > n + 1] + ([msg.own[1:]] if msg.own else [])
+        if not all(self._believable(v) for v in moving):
             self.rejected["out of range"] += 1
         elif msg.t_sim <= t + self.admission.lead and (
-                self.sensed is None or msg.t_sim > self.sensed[0]):  # never back to an older view
-            self.sensed = (msg.t_sim, msg.others)
+                self.sensed is None or msg.t_sim > self.sensed.t_sim):  # never back to an older view
+            self.sensed = msg
 
-    def _believable(self, other: list[float]) -> bool:
-        """A sensed robot's velocity, where given, is one a robot can have: its speed within the
-        robots' pose bound and, for unicycles, its turn moving the lookahead point no faster."""
-        n = self.n
-        if len(other) == n + 1:
-            return True
+    def _believable(self, velocity: list[float]) -> bool:
+        """A sensed velocity and turn rate ([vx, vy(, vz), omega]) a robot can have: its speed
+        within the robots' pose bound and, for unicycles, its turn moving the lookahead point no
+        faster."""
         bound = self.admission.speed
-        speed = math.sqrt(sum(c * c for c in other[n + 1:2 * n + 1]))
+        speed = math.sqrt(sum(c * c for c in velocity[:-1]))
         la = self.filter.lookahead if self.filter is not None else 0.0
-        return speed <= bound and la * abs(other[2 * n + 1]) <= bound
+        return speed <= bound and la * abs(velocity[-1]) <= bound
 
     def fresh(self, t: float) -> bool:
         """Whether the pose (and, with the filter, the sensing) is recent enough to act on; also
         sets ``stopped``."""
         timeout = self.pose_timeout
-        blind = self.filter is not None and (self.sensed is None or t - self.sensed[0] > timeout)
+        blind = self.filter is not None and (self.sensed is None or t - self.sensed.t_sim > timeout)
         self.stopped = self.pose is None or t - self.pose.t_sim > timeout or blind
         self.stopped_ticks += self.stopped
         return not self.stopped
@@ -144,20 +145,6 @@ class Robot:
         if u is not None and t > s:
             x, theta = move(x, theta, u, t - s, self.unicycle)
         return x, theta
-
-    def acting(self, t: float) -> tuple[float, ...]:
-        """The command the robot executes at time t (zero before the first)."""
-        u = (0.0,) * self.io.command_size
-        for t_acts, uc in self.history:
-            if t_acts > t:
-                break
-            u = uc
-        return u
-
-    def _point_velocity(self, u: tuple[float, ...], theta: float) -> tuple[float, ...]:
-        """How a unicycle's command moves its lookahead point."""
-        ux, uy = unicycle_to_point(u[0], u[1], theta, self.filter.lookahead)
-        return (ux, uy) if self.n == 2 else (ux, uy, u[2])
 
     def command(self, loop, t: float, ready: bool, start: tuple) -> tuple[float, ...]:
         """The command for the tick from t: the motion the closed loop made over it from
@@ -186,25 +173,29 @@ class Robot:
         return self._filter(u, start, t)
 
     def _filter(self, u: tuple[float, ...], y: tuple, t: float) -> tuple[float, ...]:
-        t_sensed, others = self.sensed
+        msg = self.sensed
+        others, sensed_self = msg.others, msg.own
         # the command acts after the latency and holds for a period; the positions are already old
-        tau = horizon(t - t_sensed, self.latency, self.period)
+        tau = horizon(t - msg.t_sim, self.latency, self.period)
         n, la = self.n, self.filter.lookahead
-        # velocities when sensed, where the sensor measures them: ours is the command then in force
-        theirs = [tuple(o[n + 1:2 * n + 1]) if len(o) > n + 1 else None for o in others]
-        own = self.acting(t_sensed)
+        # velocities only where the sensor measured both robots of a pair: both then decide alike
+        own = tuple(sensed_self[1:n + 1]) if sensed_self else None
+        theirs = [tuple(o[n + 1:2 * n + 1]) if own is not None and len(o) > n + 1 else None for o in others]
         if self.unicycle:  # filter the point ahead of the robot, which moves like a single integrator
             theta = y[n]
-            u_point = self._point_velocity(u, theta)
-            own = self._point_velocity(own, theta)
-            mine = unicycle_point(0.0, 0.0, theta, la)
+            ux, uy = unicycle_to_point(u[0], u[1], theta, la)
+            u_point = (ux, uy) if n == 2 else (ux, uy, u[2])
+            # the geometry as the others see it: our heading as sensed, where it was sensed
+            seen = sensed_self[0] if own is not None else theta
+            mine = unicycle_point(0.0, 0.0, seen, la)
+            if own is not None:
+                own = point_velocity(own, sensed_self[n + 1], seen, la)
             rel = []
             for k, o in enumerate(others):
                 jx, jy = unicycle_point(o[0], o[1], o[n], la)  # the other's point, relative to our centre
                 rel.append((jx - mine[0], jy - mine[1], *o[2:n]))
-                if theirs[k] is not None:   # the other's point: its centre's velocity, turned by omega
-                    v, w = theirs[k], o[2 * n + 1]
-                    theirs[k] = (v[0] - la * w * math.sin(o[n]), v[1] + la * w * math.cos(o[n]), *v[2:])
+                if theirs[k] is not None:
+                    theirs[k] = point_velocity(theirs[k], o[2 * n + 1], o[n], la)
         else:
             u_point, rel = u, [tuple(o[:n]) for o in others]
         out = self.filter(u_point, rel, tau, own, theirs)

@@ -19,6 +19,7 @@ import gc
 import math
 import sys
 import time
+from collections import Counter
 
 from dgvf.core.scenario.build import Scenario
 from dgvf.runtime import protocol
@@ -30,6 +31,16 @@ from .robots import Fleet
 
 def log(text: str) -> None:
     print(f"plant: {text}", file=sys.stderr, flush=True)
+
+
+def _quantile(counts: Counter, q: float) -> int:
+    """The q-quantile of values counted in ``counts``."""
+    total, seen = sum(counts.values()), 0
+    for value in sorted(counts):
+        seen += counts[value]
+        if seen >= q * total:
+            return value
+    return max(counts)
 
 
 def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
@@ -69,7 +80,7 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
         gc.freeze()
         lead = 2 * period + s.spec.limits.clock_skew * time_scale
         t_prev = k * period
-        ages, missed = [], 0
+        ages, missed = Counter(), 0   # commands by their age at arrival (sim ms), ticks the plant missed
         closest = (math.inf, 0.0)    # (m, t): the closest two robots came, true positions, every tick
         while stop.wait_until(epoch + k * period_wall):
             behind = time.time() - (epoch + k * period_wall)
@@ -90,7 +101,7 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
                     # the latency counts from the command's own time, whatever this loop's rate:
                     # a robot polled at 25 Hz must not add 40 ms of its own
                     robot.command(min(cmd.t_sim, t), cmd.u)
-                    ages.append(t - cmd.t_sim)
+                    ages[round(1e3 * (t - cmd.t_sim))] += 1   # ms
             fleet.step(t_prev, t - t_prev)
             t_prev = t
             closest = min(closest, (fleet.min_distance(), t))   # the truth the monitor's samples can miss
@@ -99,21 +110,21 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
                 pose_pubs[i].put(io[i].encode_pose(t, p, theta), attachment=io[i].attachment)
             if sensed_pubs is not None and k % sensed_every == 0:
                 for i in range(s.count):
-                    msg = protocol.Sensed(protocol.VERSION, i, k, t, time.time(), fleet.sensed(i, poses))
+                    msg = protocol.Sensed(protocol.VERSION, i, k, t, time.time(), fleet.sensed(i, poses),
+                                          fleet.own(i, poses))
                     sensed_pubs[i].put(protocol.encode(msg))
             k += 1
         token.undeclare()
         late = sum(r.late for r in fleet.robots)
         superseded = sum(r.superseded for r in fleet.robots)
         log(f"stopping ({stop.reason}); dropped commands: {dict(validator.rejected) or 'none'}; "
-            f"{late} came after their time (acted from their arrival), {superseded} never acted (a newer one was due); "
-            f"watchdog stops: {sum(r.watchdog for r in fleet.robots)}; missed ticks {missed}")
+            f"{late} came after the moment they were to act, {superseded} never acted (a newer one was due); "
+            f"watchdog stops: {sum(r.watchdog for r in fleet.robots)}; ticks missed: {missed}")
         log(f"closest pair (true positions, every tick): {closest[0]:.4f} m at t = {closest[1]:.2f} s "
             f"(safety distance {safety.distance:g} m)")
-        ages.sort()
         if ages:
-            log(f"command age at arrival (sim ms): p50 {1e3 * ages[len(ages) // 2]:.0f}, "
-                f"p99 {1e3 * ages[int(0.99 * len(ages))]:.0f}, max {1e3 * ages[-1]:.0f}")
+            log(f"command age at arrival (sim ms): p50 {_quantile(ages, 0.5)}, p99 {_quantile(ages, 0.99)}, "
+                f"max {max(ages)}")
         return 0
     finally:
         session.close()

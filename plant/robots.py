@@ -38,7 +38,7 @@ class Robot:
     last_stamp: float = -math.inf        # the newest command stamp taken (older ones arrive stale)
     queue: deque = field(default_factory=deque)   # (t_apply, u)
     stopped: bool = True
-    late: int = 0           # commands that came after the moment they were to act (acted from arrival)
+    late: int = 0           # commands that came after the moment they were to act
     superseded: int = 0     # commands that never acted: a newer one was due by the time they came
     watchdog: int = 0       # times the watchdog stopped the robot (no command for command_timeout)
 
@@ -127,6 +127,11 @@ class Fleet:
                 if math.sqrt(sum(c * c for c in d)) <= self.sensing_range:
                     out.append([*d, th, *self.robots[j].velocity()])
         return out
+
+    def own(self, i: int, poses: list[tuple[tuple[float, ...], float]]) -> list[float]:
+        """Robot i as its sensor measures itself: [theta, vx, vy(, vz), omega] (the heading of
+        the measured pose, as the others see it)."""
+        return [poses[i][1], *self.robots[i].velocity()]
 
     def min_distance(self) -> float:
         pts = [r.x for r in self.robots]

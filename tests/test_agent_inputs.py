@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dgvf.agent.main import Agent
+from dgvf.core.safety import horizon
 from dgvf.core.scenario.build import load
 from dgvf.runtime import protocol as P
 
@@ -69,9 +70,14 @@ def arrivals(draw, agent: Agent, ticks: int):
 def drive(agent: Agent, draw, ticks: int) -> None:
     plan = draw(arrivals(agent, ticks))
     agent.start(WALL0, 0)
+    s = agent.s
+    y = s.initial_state(agent.i)
     for k, msgs in enumerate(plan):
         t = k * agent.period
         now = WALL0 + t
+        if agent.robot is not None:  # the robot's own plant too, so that the agent runs (and filters)
+            agent.robot.accept_pose(P.encode(P.RobotPose(P.VERSION, agent.i, 7, k + 1, t, now, list(y[:s.n]),
+                                                         y[s.n])), now, t)
         for kind, j, payload in msgs:
             if kind == "coord":
                 agent.accept(agent.links[j], payload, now, t)
@@ -145,32 +151,48 @@ def test_the_guard_holds_the_last_good_state_when_a_step_fails():
     assert not agent.loop.holding and agent.loop.y != before
 
 
-@pytest.mark.parametrize("scenario, model", [("paper-formation", "single integrators in 3D"),
-                                             ("paper-experiment-circle", "unicycles in 2D")])
-def test_the_filter_acts_on_sensed_velocities(scenario, model):
-    """Robots sensed all around, with their velocities (2n + 2 numbers each): the agent filters
-    its command with them every tick once it runs, and the command stays finite."""
+@pytest.mark.parametrize("scenario", ["paper-formation", "paper-experiment-circle"])
+def test_a_robot_moving_with_the_agent_does_not_hold_it_back_when_the_sensor_gives_velocities(scenario):
+    """A robot sensed just ahead, moving exactly as this one does: from positions alone the filter
+    must slow this robot down; with both robots' velocities (2n + 2 numbers each, and its own) it
+    leaves the command alone. Single integrators in 3D, unicycles in 2D."""
     s = load(scenario, ["plant.kind=external", "safety.distance=0.05", "safety.sensing_range=5"])
-    agent = Agent(s, 1, 1.0)
     n, y = s.n, s.initial_state(1)
-    if agent.estimator is not None:
-        agent.estimator.update(0.0, s.target_motion.position(0.0))
-    agent.start(WALL0, 0)
-    around = []
-    for axis in range(n):
-        for sign in (1.0, -1.0):
-            r = [0.0] * n
-            r[axis] = 0.1 * sign
-            around.append([*r, 0.0, *[0.05] * n, 0.1])   # heading, velocity, turn rate
-    commands = []
-    for k in range(round(2 * s.spec.network.neighbour_timeout * s.spec.network.rate_hz)):
-        t = k * agent.period
-        agent.robot.accept_pose(P.encode(P.RobotPose(P.VERSION, 1, 7, k + 1, t, WALL0 + t, list(y[:n]), y[n])),
-                                WALL0 + t, t)
-        agent.robot.accept_sensed(P.encode(P.Sensed(P.VERSION, 1, k, t, WALL0 + t, around)), t)
-        out = agent.tick(k, t, WALL0 + t)
-        commands.append(out.command)
-    assert agent.robot.filtered > 0, model
-    assert all(c is not None for c in commands)
-    u = agent.robot.history[-1][1]
-    assert all(math.isfinite(c) for c in u), u
+    la = s.spec.safety.lookahead if not s.robot_dynamics(1).model.exact_transport else 0.0
+
+    def command(sensed: list, own: list) -> tuple:
+        agent = Agent(s, 1, 1.0)
+        if agent.estimator is not None:
+            agent.estimator.update(0.0, s.target_motion.position(0.0))
+        agent.start(WALL0, 0)
+        ticks = round(1.5 * s.spec.network.neighbour_timeout * s.spec.network.rate_hz)  # past the join
+        for k in range(ticks):
+            t = k * agent.period
+            agent.robot.accept_pose(P.encode(P.RobotPose(P.VERSION, 1, 7, k + 1, t, WALL0 + t, list(y[:n]), y[n])),
+                                    WALL0 + t, t)
+            agent.robot.accept_sensed(P.encode(P.Sensed(P.VERSION, 1, k, t, WALL0 + t, sensed, own)), t)
+            agent.tick(k, t, WALL0 + t)
+        return agent.robot.history[-1][1], agent.robot.filtered
+
+    free, filtered = command([], [])
+    assert filtered == 0 and any(abs(c) > 1e-3 for c in free)
+    if s.robot_dynamics(1).model.exact_transport:   # single integrator: the velocity is the command
+        velocity, theta, omega = list(free), 0.0, 0.0
+    else:                                           # unicycle (v, omega) at heading y[n]
+        theta, omega = y[n], free[1]
+        velocity = [free[0] * math.cos(theta), free[0] * math.sin(theta)]
+    speed = math.sqrt(sum(c * c for c in velocity))
+    # the other robot's centre ahead of ours along our motion, same heading, with room for either
+    # robot to stop within the nominal horizon (closer, the pair shares from rest: tests/test_safety.py)
+    spec = s.spec
+    tau = horizon(1.0 / spec.safety.sensed_rate_hz, spec.plant.latency_ms / 1000.0, 1.0 / spec.network.rate_hz)
+    gap = spec.safety.distance + 2 * la + 1.5 * tau * speed
+    ahead = [gap * c / speed for c in velocity] + [0.0] * (n - len(velocity))
+    entry = [*ahead, theta]
+    held, changed = command([entry], [])
+    assert changed > 0 and math.dist(held, free) > 1e-3, (held, free)
+    kept, changed = command([[*entry, *velocity, omega]], [theta, *velocity, omega])
+    assert math.dist(kept, free) < 1e-6 * (1 + speed), (kept, free)
+    # velocities of the others without our own from the same sensor: from rest, as without
+    alone, _ = command([[*entry, *velocity, omega]], [])
+    assert alone == pytest.approx(held)

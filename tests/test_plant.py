@@ -61,6 +61,7 @@ def test_the_sensor_sees_the_robots_in_range_relative_to_the_robot():
     fleet.step(0.0, 0.01)
     v = fleet.sensed(0, poses)[0][3:]
     assert v == pytest.approx([0.2 * math.cos(fleet.robots[1].theta), 0.2 * math.sin(fleet.robots[1].theta), 0.1])
+    assert fleet.own(1, poses) == [0.2, *v]   # itself, as the others see it: measured heading, velocity
 
 
 def test_the_agent_predicts_its_robots_pose_from_the_commands_it_sent():

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dgvf.core.safety import SafetyFilter, point_to_unicycle, unicycle_to_point
+from dgvf.core.safety import SafetyFilter, point_to_unicycle, point_velocity, unicycle_to_point
 
 F = SafetyFilter(distance=0.2, gamma=2.0)
 
@@ -62,6 +62,25 @@ def test_without_the_tie_break_a_head_on_pair_deadlocks():
     stuck = SafetyFilter(distance=0.2, gamma=2.0, sidestep=0.0)
     p, _q, closest = simulate_pair(stuck, (0.0, 0.0), (2.0, 0.0), (2.0, 0.0), (0.0, 0.0))
     assert closest >= 0.2 - 1e-3 and math.dist(p, (2.0, 0.0)) > 1.0  # safe, and stuck
+
+
+def test_a_pair_without_room_to_stop_shares_from_rest():
+    """0.6 m apart with D = 0.5: 0.1 m of room, which a robot at 3 m/s covers in 33 ms. With a
+    horizon of 80 ms either robot stopping could bring them closer than D, so the pair uses the
+    rows from rest, velocities or not."""
+    r, v = (0.6, 0.0), (3.0, 0.0)
+    tight = SafetyFilter(distance=0.5, gamma=6.0, stop_horizon=0.08)
+    assert tight(v, [r], own=v, theirs=[v]).u == pytest.approx(tight(v, [r]).u)
+    roomy = SafetyFilter(distance=0.5, gamma=6.0, stop_horizon=0.03)
+    assert roomy(v, [r], own=v, theirs=[v]).u == pytest.approx(v)
+
+
+def test_a_lookahead_point_moves_with_the_centre_and_the_turn():
+    for theta in (0.0, 0.7, -2.5):
+        v, w = 0.3, -1.2
+        centre = (v * math.cos(theta), v * math.sin(theta))
+        assert point_velocity(centre, w, theta, 0.05) == pytest.approx(unicycle_to_point(v, w, theta, 0.05))
+    assert point_velocity((1.0, 2.0, 3.0), 0.0, 0.4, 0.05) == (1.0, 2.0, 3.0)   # 3D: the climb passes
 
 
 def test_the_unicycle_lookahead_map_is_invertible():
@@ -190,11 +209,11 @@ def test_two_robots_filtering_with_velocities_keep_the_pair_barrier(r, v_i, v_j,
 
 
 def test_a_translating_formation_is_held_back_from_rest_but_not_with_velocities():
-    """Three robots in a column 0.7 m apart, all sent 20 m along the column (a rigid
+    """Three robots in a column 1 m apart, all sent 20 m along the column (a rigid
     translation, as paper-formation's letters move): from rest the filter slows the followers to
     the barrier's rate; with velocities the column arrives together and keeps its spacing."""
-    f = SafetyFilter(distance=0.5, gamma=2.0, sensing_range=5.0)
-    starts = [(0.0, 0.0), (0.7, 0.0), (1.4, 0.0)]
+    f = SafetyFilter(distance=0.5, gamma=2.0, sensing_range=5.0, stop_horizon=0.11)
+    starts = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0)]   # room for either robot to stop: 0.5 >= 0.11 x 3
     goals = [(x + 20.0, y) for x, y in starts]
     closest, end = simulate_sampled(f, starts, goals, False, speed=3.0, duration=10.0, velocities=True)
     assert closest >= 0.5

@@ -25,13 +25,21 @@ do: with v_i its own velocity,
 
     -2 r_j . u >= -(gamma / 2) h_j - r_j . (v_i + v_j),
 
-which for the two robots together is again 2 r_j . (u_j - u_i) >= -gamma h_j, and which keeping
-the present velocity (u = v_i) satisfies whenever the pair's present motion does (dh/dt =
-2 r_j . (v_j - v_i) >= -gamma h_j). A pair whose present motion already breaks that falls back to
-the rule from rest, on both sides (both robots see the same r_j, v_i and v_j), so that it is
-pushed back inside and a stop stays allowed. Robots in a rigid formation then keep their common
-motion; the price is that a robot must not brake towards a follower faster than the follower's
-own half can absorb.
+which for the two robots together is again 2 r_j . (u_j - u_i) >= -gamma h_j (with the mean of
+their gammas), and which keeping the present velocity (u = v_i) satisfies whenever the pair's
+present motion does (dh/dt = 2 r_j . (v_j - v_i) >= -gamma h_j). Robots in a rigid formation
+then keep their common motion. The price: each relies on the other going on as it moves, and a
+robot that stops (no fresh pose, a watchdog, a unicycle that cannot turn as asked) breaks that
+for up to one horizon. So a pair shares from its present motion only
+
+- while its motion keeps the barrier, at the scenario's gamma, and
+- while its gap beyond the kept distance leaves room for either robot to stop within one
+  nominal horizon (``stop_horizon``: the sensing period, the latency and the control period):
+  |r_j| - keep >= stop_horizon max(|v_i|, |v_j|);
+
+otherwise it uses the rule from rest, which pushes it back inside and always allows a stop.
+Both robots must decide alike, so both tests use only what both know: the scenario's constants
+and the sensor's own measurements of the two robots (its relative position, both velocities).
 
 Sampled data. That condition holds in continuous time; a robot acts on a sensed position that is
 already ``age`` old, through an actuation latency, and holds each command for a period, so a
@@ -98,6 +106,7 @@ class SafetyFilter:
     sensing_range: float = math.inf  # m, R: the robots beyond it are not seen
     passes: int = 30           # Hildreth passes at most
     sidestep: float = 0.2      # fraction of the nominal speed used to break a deadlock
+    stop_horizon: float = 0.0  # s, a pair shares from its motion only with room to stop within it
 
     @property
     def keep(self) -> float:
@@ -121,17 +130,25 @@ class SafetyFilter:
         ``theirs[j]`` is known (and with ``own``, this robot's), from the present motion."""
         D2 = self.keep * self.keep
         g = self.gamma if gamma is None else gamma
+        own_speed = math.sqrt(_dot(own, own)) if own is not None else 0.0
         rows = []
         for j, r in enumerate(others):
             h = _dot(r, r) - D2
             b = -0.5 * g * h
             vj = theirs[j] if theirs is not None and own is not None else None
-            if vj is not None:
-                rel = _dot(r, vj) - _dot(r, own)          # dh/dt / 2 of the present motion
-                if g * h + 2.0 * rel >= 0.0:            # it keeps the barrier: share from it
-                    b -= _dot(r, own) + _dot(r, vj)
+            if vj is not None and self._shares(r, h, own, own_speed, vj):
+                b -= _dot(r, own) + _dot(r, vj)
             rows.append((tuple(-2.0 * c for c in r), b))
         return rows
+
+    def _shares(self, r, h: float, own, own_speed: float, vj) -> bool:
+        """Whether the pair shares from its present motion: it keeps the barrier, and its gap
+        leaves room for either robot to stop (the same answer on both sides)."""
+        half_h_dot = _dot(r, vj) - _dot(r, own)
+        if self.gamma * h + 2.0 * half_h_dot < 0.0:
+            return False
+        gap = math.sqrt(_dot(r, r)) - self.keep
+        return gap >= self.stop_horizon * max(own_speed, math.sqrt(_dot(vj, vj)))
 
     def __call__(self, u_nom: tuple[float, ...], others: list[tuple[float, ...]], horizon: float = 0.0,
                  own: tuple[float, ...] | None = None, theirs: list | None = None) -> Filtered:
@@ -142,7 +159,7 @@ class SafetyFilter:
         nearest = min((math.sqrt(_dot(r, r)) for r in others), default=math.inf)
         cap = self.speed_cap(horizon)
         nominal = math.sqrt(_dot(u_nom, u_nom))
-        if nominal > cap:   # scaling towards 0 keeps every constraint that 0 satisfies
+        if nominal > cap:   # the cap bounds what the field asks; the rows may still ask more
             u_nom = tuple(c * cap / nominal for c in u_nom)
             nominal = cap
         rows = [(a, b) for a, b in self.constraints(others, self.rate(horizon), own, theirs) if _dot(a, a) > 0.0]
@@ -220,6 +237,12 @@ def unicycle_point(x: float, y: float, theta: float, lookahead: float) -> tuple[
 def unicycle_to_point(v: float, omega: float, theta: float, lookahead: float) -> tuple[float, float]:
     c, s = math.cos(theta), math.sin(theta)
     return v * c - lookahead * omega * s, v * s + lookahead * omega * c
+
+
+def point_velocity(v: tuple[float, ...], omega: float, theta: float, lookahead: float) -> tuple[float, ...]:
+    """The velocity of a unicycle's lookahead point, from its centre's velocity v (world frame),
+    its turn rate and heading: v + lookahead omega (-sin theta, cos theta)."""
+    return (v[0] - lookahead * omega * math.sin(theta), v[1] + lookahead * omega * math.cos(theta), *v[2:])
 
 
 def point_to_unicycle(ux: float, uy: float, theta: float, lookahead: float) -> tuple[float, float]:

@@ -224,7 +224,10 @@ class Command(msgspec.Struct, array_like=True, frozen=True):
 class Sensed(msgspec.Struct, array_like=True, frozen=True):
     """What a robot's sensor sees, on ``robot/<id>/sensed``: the other robots within range, each as
     its position relative to this robot and its heading, and where the sensor measures it, its
-    velocity in the world frame and its turn rate ([dx, dy(, dz), theta(, vx, vy(, vz), omega)])."""
+    velocity in the world frame and its turn rate ([dx, dy(, dz), theta(, vx, vy(, vz), omega)]).
+    ``own`` is this robot's own heading, velocity and turn rate as the same sensor measured them
+    ([theta, vx, vy(, vz), omega]; empty without velocities): the safety filter uses velocities
+    only when both robots of a pair take them from one source."""
 
     v: int
     id: int
@@ -232,6 +235,7 @@ class Sensed(msgspec.Struct, array_like=True, frozen=True):
     t_sim: float
     t_wall: float
     others: list[list[float]]
+    own: list[float] = []
 
 
 class Event(msgspec.Struct, array_like=True, frozen=True):
@@ -504,11 +508,12 @@ class Validator:
             return None
         if msg.id != sender:
             return self.reject("sender does not match key")
-        if len(msg.others) > MAX_SENSED or any(len(o) not in (n + 1, 2 * n + 2) for o in msg.others):
+        if len(msg.others) > MAX_SENSED or any(len(o) not in (n + 1, 2 * n + 2) for o in msg.others) \
+                or len(msg.own) not in (0, n + 2):
             return self.reject("wrong length")
         if msg.seq < 0:
             return self.reject("bad counter")
-        if not _finite(msg.t_sim, msg.t_wall, *(c for o in msg.others for c in o)):
+        if not _finite(msg.t_sim, msg.t_wall, *msg.own, *(c for o in msg.others for c in o)):
             return self.reject("not finite")
         return msg
 
