@@ -61,6 +61,7 @@ class Robot:
                                        lookahead=safety.lookahead if self.unicycle else 0.0,
                                        sensing_range=safety.sensing_range,
                                        stop_horizon=horizon(1.0 / safety.sensed_rate_hz, self.latency, self.period))
+        self.share_motion = safety.share_motion
         self.stopped = True         # no fresh pose: the robot is told to stop
         self.stopped_ticks = 0      # ticks it was told so (before its first pose too)
         self.filtered = self.sidesteps = 0   # ticks the filter changed the command, or broke a deadlock
@@ -179,7 +180,7 @@ class Robot:
         tau = horizon(t - msg.t_sim, self.latency, self.period)
         n, la = self.n, self.filter.lookahead
         # velocities only where the sensor measured both robots of a pair: both then decide alike
-        own = tuple(sensed_self[1:n + 1]) if sensed_self else None
+        own = tuple(sensed_self[1:n + 1]) if sensed_self and self.share_motion else None
         theirs = [tuple(o[n + 1:2 * n + 1]) if own is not None and len(o) > n + 1 else None for o in others]
         if self.unicycle:  # filter the point ahead of the robot, which moves like a single integrator
             theta = y[n]

@@ -103,8 +103,11 @@ def robot_pose(draw, i: int, t: float, n: int):
 @st.composite
 def sensed(draw, i: int, t: float, n: int):
     size = draw(st.sampled_from([n + 1, 2 * n + 2]))   # positions and headings, or also velocities
-    others = draw(st.lists(st.lists(number, min_size=size, max_size=size), max_size=5))
-    return P.encode(P.Sensed(P.VERSION, i, draw(counter), draw(st.one_of(st.just(t), number)), WALL0 + t, others))
+    values = st.one_of(plausible, number)
+    others = draw(st.lists(st.lists(values, min_size=size, max_size=size), max_size=5))
+    own = draw(st.one_of(st.just([]), st.lists(values, min_size=n + 2, max_size=n + 2)))   # the robot itself
+    return P.encode(P.Sensed(P.VERSION, i, draw(counter), draw(st.one_of(st.just(t), number)), WALL0 + t, others,
+                             own))
 
 
 SCENARIOS = [("paper-experiment-circle", []), ("paper-enclosing", []),
@@ -160,8 +163,8 @@ def test_a_robot_moving_with_the_agent_does_not_hold_it_back_when_the_sensor_giv
     n, y = s.n, s.initial_state(1)
     la = s.spec.safety.lookahead if not s.robot_dynamics(1).model.exact_transport else 0.0
 
-    def command(sensed: list, own: list) -> tuple:
-        agent = Agent(s, 1, 1.0)
+    def command(sensed: list, own: list, scenario=s) -> tuple:
+        agent = Agent(scenario, 1, 1.0)
         if agent.estimator is not None:
             agent.estimator.update(0.0, s.target_motion.position(0.0))
         agent.start(WALL0, 0)
@@ -196,3 +199,7 @@ def test_a_robot_moving_with_the_agent_does_not_hold_it_back_when_the_sensor_giv
     # velocities of the others without our own from the same sensor: from rest, as without
     alone, _ = command([[*entry, *velocity, omega]], [])
     assert alone == pytest.approx(held)
+    # and the scenario can keep the rows from rest
+    resting = load(scenario, ["plant.kind=external", "safety.distance=0.05", "safety.sensing_range=5",
+                              "safety.share_motion=false"])
+    assert command([[*entry, *velocity, omega]], [theta, *velocity, omega], resting)[0] == pytest.approx(held)

@@ -34,8 +34,9 @@ for up to one horizon. So a pair shares from its present motion only
 
 - while its motion keeps the barrier, at the scenario's gamma, and
 - while its gap beyond the kept distance leaves room for either robot to stop within one
-  nominal horizon (``stop_horizon``: the sensing period, the latency and the control period):
-  |r_j| - keep >= stop_horizon max(|v_i|, |v_j|);
+  nominal horizon (``stop_horizon``: the sensing period, the latency and the control period),
+  at the speed at which the other would then close in: |r_j| - keep >= stop_horizon
+  max(0, r_j . v_i, -r_j . v_j) / |r_j|;
 
 otherwise it uses the rule from rest, which pushes it back inside and always allows a stop.
 Both robots must decide alike, so both tests use only what both know: the scenario's constants
@@ -130,25 +131,26 @@ class SafetyFilter:
         ``theirs[j]`` is known (and with ``own``, this robot's), from the present motion."""
         D2 = self.keep * self.keep
         g = self.gamma if gamma is None else gamma
-        own_speed = math.sqrt(_dot(own, own)) if own is not None else 0.0
         rows = []
         for j, r in enumerate(others):
             h = _dot(r, r) - D2
             b = -0.5 * g * h
             vj = theirs[j] if theirs is not None and own is not None else None
-            if vj is not None and self._shares(r, h, own, own_speed, vj):
+            if vj is not None and self._shares(r, h, own, vj):
                 b -= _dot(r, own) + _dot(r, vj)
             rows.append((tuple(-2.0 * c for c in r), b))
         return rows
 
-    def _shares(self, r, h: float, own, own_speed: float, vj) -> bool:
+    def _shares(self, r, h: float, own, vj) -> bool:
         """Whether the pair shares from its present motion: it keeps the barrier, and its gap
         leaves room for either robot to stop (the same answer on both sides)."""
         half_h_dot = _dot(r, vj) - _dot(r, own)
         if self.gamma * h + 2.0 * half_h_dot < 0.0:
             return False
-        gap = math.sqrt(_dot(r, r)) - self.keep
-        return gap >= self.stop_horizon * max(own_speed, math.sqrt(_dot(vj, vj)))
+        # if one stops, the other closes in at its own speed towards it: ours along r, theirs against
+        d = math.sqrt(_dot(r, r))
+        approach = max(0.0, _dot(r, own), -_dot(r, vj)) / d if d > 0.0 else math.inf
+        return d - self.keep >= self.stop_horizon * approach
 
     def __call__(self, u_nom: tuple[float, ...], others: list[tuple[float, ...]], horizon: float = 0.0,
                  own: tuple[float, ...] | None = None, theirs: list | None = None) -> Filtered:

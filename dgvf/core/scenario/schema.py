@@ -366,6 +366,7 @@ class Safety(_Strict, kw_only=True):
     sensing_range: Positive = 1.0        # m, the robots a robot's sensor sees
     lookahead: Positive = 0.05           # m, unicycles: the filtered point ahead of the centre
     sensed_rate_hz: Annotated[float, Meta(gt=0, le=1000)] = 30.0  # `dgvf plant`: sensed messages per second
+    share_motion: bool = True            # use the sensed velocities (a moving pair shares from its motion)
 
 
 class Delay(_Strict, kw_only=True):
