@@ -58,8 +58,8 @@ class Robot:
             return [*self.u, 0.0]
         v = self.u[0]
         out = [v * math.cos(self.theta), v * math.sin(self.theta)]
-        if self.n == 3:
-            out.append(self.u[2] if len(self.u) == 3 else 0.0)
+        if self.n == 3:   # a 3D unicycle's command is (v, omega, z')
+            out.append(self.u[2])
         return [*out, self.u[1]]
 
     def step(self, t: float, dt: float) -> None:

@@ -75,7 +75,7 @@ def drive(agent: Agent, draw, ticks: int) -> None:
     for k, msgs in enumerate(plan):
         t = k * agent.period
         now = WALL0 + t
-        if agent.robot is not None:  # the robot's own plant too, so that the agent runs (and filters)
+        if agent.robot is not None:  # a fresh pose from the robot's plant too, so that the agent runs
             agent.robot.accept_pose(P.encode(P.RobotPose(P.VERSION, agent.i, 7, k + 1, t, now, list(y[:s.n]),
                                                          y[s.n])), now, t)
         for kind, j, payload in msgs:
