@@ -2,7 +2,7 @@
 
     python bench/agents.py [--sizes 10 20 40 82] [--rates 25 50] [--window 15] [--rounds 2]
                            [--no-formation] [--set KEY=VALUE ...] [--trigger periodic|event]
-                           [--formation-rate 25] [--no-bare]
+                           [--formation-rate 25] [--no-bare] [--agent-start fork|exec]
 
 For each fleet size N and rate, alternately (``--rounds`` times; medians are reported):
 - bare: N bench/bare_agent.py processes (put 32 bytes, poll two ring neighbours) and a router;
@@ -171,19 +171,27 @@ def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path, feat
 
 
 def run_dgvf(n: int, rate: float, warmup: float, seconds: float, tmp: Path, scenario: str,
-             overrides: list[str]) -> dict:
+             overrides: list[str], fork: bool) -> dict:
     router, endpoint = start_router(tmp / "dgvf-router.log")
     epoch = time.time() + 4.0 + 0.25 * n  # every agent process must be up by then
     T = (warmup + seconds + 2.0)
-    sets = []
-    for o in [*overrides, f"network.rate_hz={rate}", f"duration={T}"]:
+    sets, settings = [], [*overrides, f"network.rate_hz={rate}", f"duration={T}"]
+    for o in settings:
         sets += ["--set", o]
     common = ["--scenario", scenario, "--connect", endpoint, "--epoch", repr(epoch), *sets]
     summary = tmp / f"summary-{n}-{rate}.json"
     monitor = subprocess.Popen([*DGVF, "monitor", *common, "--no-status", "--until", repr(T), "--summary",
                                 str(summary)], stdout=subprocess.DEVNULL, stderr=open(tmp / "monitor.log", "wb"))
-    agents = [subprocess.Popen([*DGVF, "agent", "--id", str(i), *common], stdout=subprocess.DEVNULL,
-                               stderr=open(tmp / f"agent-{i}.log", "wb")) for i in range(n)]
+    server = None
+    if fork:  # as `dgvf run` starts agents (--agent-start fork, its default)
+        from dgvf.runtime.forkserver import ForkServer
+
+        server = ForkServer(dict(os.environ), tmp / "forkserver.log", scenario, settings)
+        agents = [server.start(["agent", "--id", str(i), *common], tmp / f"agent-{i}.log") for i in range(n)]
+        server.close()
+    else:
+        agents = [subprocess.Popen([*DGVF, "agent", "--id", str(i), *common], stdout=subprocess.DEVNULL,
+                                   stderr=open(tmp / f"agent-{i}.log", "wb")) for i in range(n)]
     try:
         busy, sched, monitor_share = window(epoch + warmup, seconds, [p.pid for p in agents], monitor.pid)
         rss, pss = memory_mb([p.pid for p in agents])
@@ -226,11 +234,16 @@ def main() -> None:
                     help="network.trigger of every dgvf run (the ring fleets and the formation)")
     ap.add_argument("--formation-rate", type=float, default=25.0, help="paper-formation's rate (Hz)")
     ap.add_argument("--no-bare", action="store_true", help="dgvf fleets only")
+    ap.add_argument("--agent-start", choices=["fork", "exec"], default="fork",
+                    help="how dgvf's agents start: forked from a fork server, as `dgvf run` does by "
+                         "default, or each its own `dgvf agent` program (the tables before 2026-12-15)")
     args = ap.parse_args()
     trigger = [f"network.trigger={args.trigger}"]
+    fork = args.agent_start == "fork"
     tmp = Path(tempfile.mkdtemp(prefix="dgvf-bench-"))
     print(f"# {os.cpu_count()} cores; window {args.window:g} s after {args.warmup:g} s warm-up; "
-          f"machine busy from /proc/stat; trigger {args.trigger}; logs in {tmp}", flush=True)
+          f"machine busy from /proc/stat; trigger {args.trigger}; dgvf agents started by {args.agent_start}; "
+          f"logs in {tmp}", flush=True)
     if args.sizes:
         print_header()
     ring = str(HERE / "ring-fleet.toml")
@@ -259,13 +272,13 @@ def main() -> None:
                 if not args.no_bare:
                     bares.append(run_bare(n, rate, args.warmup, args.window, tmp))
                 dgvfs.append(run_dgvf(n, rate, args.warmup, args.window, tmp, ring,
-                                      [f"groups[0].count={n}", *trigger, *args.set]))
+                                      [f"groups[0].count={n}", *trigger, *args.set], fork))
             b, d = median(bares), median(dgvfs)
             print(f"| {n} | {rate:g} Hz | " + " | ".join(bare_cols(b, d)) + f" | {d['sent_per_s']:.2f} |", flush=True)
     if not args.no_formation:
         rate = args.formation_rate
         d = run_dgvf(82, rate, args.warmup, args.window, tmp, "paper-formation",
-                     trigger if args.trigger != "periodic" else [])
+                     trigger if args.trigger != "periodic" else [], fork)
         print(f"\npaper-formation, 82 agents (4 neighbours each) at {rate:g} Hz, trigger {args.trigger}: "
               f"machine busy {100 * d['busy']:.0f} %, "
               f"{d['sched_ms_per_tick']:.3f} ms CPU per agent tick by the scheduler "

@@ -95,8 +95,10 @@ def test_recording_holds_the_series_of_every_robot_and_every_edge(experiment):
 
 
 def test_enclosing_converges_in_3d(tmp_path):
+    """With every agent its own program (--agent-start exec); the other runs fork them."""
     env = run_env()
-    proc, summary = dgvf_run(["paper-enclosing", "--duration", "45"], tmp_path, env, timeout=400)
+    proc, summary = dgvf_run(["paper-enclosing", "--duration", "45", "--agent-start", "exec"], tmp_path, env,
+                             timeout=400)
     assert proc.returncode == 0, proc.stderr
     assert summary["robots"] == 10 and summary["agents"]["reporting"] == 10
     assert summary["converged_at"] is not None, summary

@@ -58,10 +58,16 @@ def _common(p: argparse.ArgumentParser) -> None:
     _network(p)
 
 
+#: (scenario, overrides) -> Scenario, loaded by the fork server before it forks the agents
+#: (dgvf.runtime.forkserver), so that they share it
+PRELOADED: dict = {}
+
+
 def _load(args):
     from dgvf.core.scenario.build import load
 
-    return load(args.scenario, args.overrides)
+    preloaded = PRELOADED.get((args.scenario, tuple(args.overrides)))
+    return preloaded if preloaded is not None else load(args.scenario, args.overrides)
 
 
 def _loader(args):
@@ -129,7 +135,7 @@ def cmd_run(args) -> int:
                record=args.record, summary=args.summary, out_dir=args.out, delay_ms=args.delay_ms,
                jitter_ms=args.jitter_ms, loss_pct=args.loss_pct, start_timeout=args.start_timeout,
                router=args.router, credentials=args.credentials, secure=args.secure, restart=args.restart,
-               zenoh_config=args.zenoh_config, plant=args.plant)
+               zenoh_config=args.zenoh_config, plant=args.plant, agent_start=args.agent_start)
 
 
 def cmd_command(args) -> int:
@@ -214,6 +220,10 @@ def add_commands(sub) -> None:
                         "scenario's plant.kind)")
     p.add_argument("--restart", choices=["never", "on-failure"], default="never",
                    help="restart an agent (or the target) that dies, with backoff (default never)")
+    p.add_argument("--agent-start", choices=["fork", "exec"], default="fork",
+                   help="fork: every agent forked from one process that has imported their code (they "
+                        "share its memory and start at once); exec: each agent its own `dgvf agent` "
+                        "program (default fork)")
     p.add_argument("--router", metavar="ENDPOINT",
                    help="use this running router (zenohd, say) instead of starting one")
     p.add_argument("--secure", action="store_true",

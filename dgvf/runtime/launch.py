@@ -148,7 +148,7 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
         delay_ms: float | None = None, jitter_ms: float | None = None, loss_pct: float | None = None,
         start_timeout: float | None = None, router: str | None = None, credentials: str | None = None,
         secure: bool = False, restart: str = "never", zenoh_config: str | None = None,
-        plant: str | None = None) -> int:
+        plant: str | None = None, agent_start: str = "fork") -> int:
     from dgvf.runtime import security
     from dgvf.runtime.security import Credentials
 
@@ -197,7 +197,7 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
     # Every child carries the run's id in its environment (inherited if set: tests use it to find
     # every process of a run).
     env = dict(os.environ, **{RUN_ID_ENV: os.environ.get(RUN_ID_ENV) or uuid.uuid4().hex})
-    sup = Supervisor(logs, env, restart)
+    sup = Supervisor(logs, env, restart, fork_agents=agent_start == "fork", preload=(scenario, overrides))
     stop = Stop()
     me = str(os.getpid())
     common = ["--connect", endpoint, "--time-scale", repr(time_scale), "--exit-with-parent", me]
@@ -340,6 +340,7 @@ def run(scenario: str, overrides: list[str], duration: float | None = None, time
         if session is not None:
             session.close()
         sup.stop(["router"], grace=5.0)
+        sup.close()
     return finish(s, summary_path, record, logs, sup, injector.done if injector else [], robots_alive,
                   interrupted)
 

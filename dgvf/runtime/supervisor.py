@@ -1,9 +1,11 @@
 """The launcher's children: started, watched, restarted and stopped by their pids.
 
 Children are started with ``subprocess`` (never a fork after a Zenoh session is open: that hangs
-the child) and each carries ``--exit-with-parent``, so none outlives the launcher. A child that
-exits when nobody asked it to is a death; with a restart policy it is started again with the
-same arguments after a backoff (0.5 s, doubling to 8 s).
+the child), agents by default from a fork server that has imported their code once
+(dgvf.runtime.forkserver: they share its pages and skip the imports); each carries
+``--exit-with-parent``, so none outlives the launcher. A child that exits when nobody asked it
+to is a death; with a restart policy it is started again with the same arguments after a
+backoff (0.5 s, doubling to 8 s).
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dgvf.runtime.forkserver import Forked, ForkServer
+
 BACKOFF = (0.5, 8.0)     # s: first delay, largest delay
 MAX_RESTARTS = 10        # per child, for deaths (scheduled kills do not count)
 
@@ -24,7 +28,7 @@ class Child:
     name: str
     args: list[str]
     log: Path
-    proc: subprocess.Popen | None = None
+    proc: subprocess.Popen | Forked | None = None
     restartable: bool = False        # restarted after a death when the policy says so
     expected_exit: bool = False      # killed on purpose (a scheduled kill, or the end of the run)
     paused: bool = False
@@ -48,6 +52,9 @@ class Supervisor:
     children: dict[str, Child] = field(default_factory=dict)
     history: list[dict] = field(default_factory=list)   # deaths and restarts, for the summary
     pids: dict[str, list[int]] = field(default_factory=dict)
+    fork_agents: bool = False         # agents from a fork server (started with the first agent)
+    preload: tuple[str, list[str]] | None = None   # the scenario and overrides the server loads
+    _fork_server: ForkServer | None = field(default=None, repr=False)
 
     def spawn(self, name: str, args: list[str], restartable: bool = False) -> Child:
         child = self.children.get(name) or Child(name, list(args), self.log_dir / f"{name}.log",
@@ -57,9 +64,23 @@ class Supervisor:
         return child
 
     def _start(self, child: Child) -> None:
-        with open(child.log, "ab") as fh:
-            child.proc = subprocess.Popen([sys.executable, "-m", "dgvf.cli", *child.args], stdout=fh,
-                                          stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=self.env)
+        child.proc = None
+        if self.fork_agents and child.args[0] == "agent":
+            try:
+                if self._fork_server is None:
+                    scenario, overrides = self.preload or (None, ())
+                    self._fork_server = ForkServer(self.env, self.log_dir / "forkserver.log",
+                                                   scenario, overrides)
+                child.proc = self._fork_server.start(child.args, child.log)
+            except OSError as e:  # agents start as their own programs from now on
+                with open(child.log, "a") as fh:
+                    print(f"the fork server failed ({e}); starting agents with exec", file=fh)
+                self.fork_agents = False
+        if child.proc is None:
+            with open(child.log, "ab") as fh:
+                child.proc = subprocess.Popen([sys.executable, "-m", "dgvf.cli", *child.args], stdout=fh,
+                                              stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                              env=self.env)
         child.expected_exit = child.paused = False
         child.restart_at = None
         self.pids.setdefault(child.name, []).append(child.proc.pid)
@@ -136,3 +157,9 @@ class Supervisor:
             except subprocess.TimeoutExpired:
                 c.proc.kill()
                 c.proc.wait()
+
+    def close(self) -> None:
+        """Stop the fork server (after the agents: it starts nothing once they are stopped)."""
+        if self._fork_server is not None:
+            self._fork_server.close()
+            self._fork_server = None
