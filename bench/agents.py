@@ -182,17 +182,20 @@ def run_dgvf(n: int, rate: float, warmup: float, seconds: float, tmp: Path, scen
     summary = tmp / f"summary-{n}-{rate}.json"
     monitor = subprocess.Popen([*DGVF, "monitor", *common, "--no-status", "--until", repr(T), "--summary",
                                 str(summary)], stdout=subprocess.DEVNULL, stderr=open(tmp / "monitor.log", "wb"))
-    server = None
-    if fork:  # as `dgvf run` starts agents (--agent-start fork, its default)
-        from dgvf.runtime.forkserver import ForkServer
-
-        server = ForkServer(dict(os.environ), tmp / "forkserver.log", scenario, settings)
-        agents = [server.start(["agent", "--id", str(i), *common], tmp / f"agent-{i}.log") for i in range(n)]
-        server.close()
-    else:
-        agents = [subprocess.Popen([*DGVF, "agent", "--id", str(i), *common], stdout=subprocess.DEVNULL,
-                                   stderr=open(tmp / f"agent-{i}.log", "wb")) for i in range(n)]
+    agents = []
     try:
+        if fork:  # as `dgvf run` starts agents (--agent-start fork, its default)
+            from dgvf.runtime.forkserver import ForkServer
+
+            server = ForkServer(dict(os.environ), tmp / "forkserver.log", scenario, settings)
+            try:
+                for i in range(n):
+                    agents.append(server.start(["agent", "--id", str(i), *common], tmp / f"agent-{i}.log"))
+            finally:
+                server.close()
+        else:
+            agents += [subprocess.Popen([*DGVF, "agent", "--id", str(i), *common], stdout=subprocess.DEVNULL,
+                                        stderr=open(tmp / f"agent-{i}.log", "wb")) for i in range(n)]
         busy, sched, monitor_share = window(epoch + warmup, seconds, [p.pid for p in agents], monitor.pid)
         rss, pss = memory_mb([p.pid for p in agents])
         monitor.wait(timeout=T + 60)

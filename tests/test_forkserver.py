@@ -13,10 +13,18 @@ import subprocess
 import pytest
 from runtime_helpers import processes_with, run_env, wait_until
 
-from dgvf.runtime.forkserver import ForkServer
+from dgvf.runtime.forkserver import ForkServer, become_subreaper
 from dgvf.runtime.supervisor import Supervisor
 
 pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(autouse=True)
+def not_a_subreaper_afterwards():
+    """The fork server makes this process a subreaper; later tests' orphans must not become our
+    zombies."""
+    yield
+    assert become_subreaper(False)
 
 
 def parent_of(pid: int) -> int:
@@ -33,13 +41,15 @@ def test_a_forked_agent_is_the_launchers_child_and_is_waited_for_by_pid(tmp_path
         assert bad.wait(30) == 2                       # the CLI's exit code for a scenario error
         assert "no-such-scenario" in (tmp_path / "bad.log").read_text()
         waiting = server.start(["agent", "--scenario", "paper-experiment-circle", "--id", "1",
-                                "--connect", "tcp/127.0.0.1:9"], tmp_path / "waiting.log")
+                                "--connect", "tcp/127.0.0.1:9", "--exit-with-parent", str(os.getpid())],
+                               tmp_path / "waiting.log")
         agents += [bad, waiting]
         assert parent_of(waiting.pid) == os.getpid()   # not the server's: ours to wait for
         assert waiting.poll() is None
         with pytest.raises(subprocess.TimeoutExpired):
             waiting.wait(0.2)
         assert wait_until(lambda: "router" in (tmp_path / "waiting.log").read_text(), 30)
+        assert waiting.poll() is None   # it took us, not the middle process, for its parent
         waiting.send_signal(signal.SIGKILL)
         assert waiting.wait(10) == -signal.SIGKILL
         assert waiting.poll() == -signal.SIGKILL
@@ -60,7 +70,7 @@ def test_the_supervisor_starts_agents_with_exec_once_the_fork_server_is_gone(tmp
     sup = Supervisor(tmp_path, env, fork_agents=True)
     try:
         first = sup.spawn("agent-0", ["agent", "--scenario", "paper-experiment-circle", "--id", "0",
-                                      "--connect", "tcp/127.0.0.1:9"])
+                                      "--connect", "tcp/127.0.0.1:9", "--exit-with-parent", str(os.getpid())])
         server = sup._fork_server
         assert server is not None and parent_of(first.pid) == os.getpid() and first.running
         assert sup.signal("agent-0", signal.SIGKILL)

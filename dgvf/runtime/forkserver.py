@@ -37,11 +37,11 @@ PR_SET_NAME = 15               # linux/prctl.h
 PR_SET_CHILD_SUBREAPER = 36
 
 
-def become_subreaper() -> bool:
-    """Orphaned descendants of this process are re-parented to it (Linux >= 3.4)."""
+def become_subreaper(on: bool = True) -> bool:
+    """Orphaned descendants of this process are re-parented to it (Linux >= 3.4), or no longer."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+        return libc.prctl(PR_SET_CHILD_SUBREAPER, int(on), 0, 0, 0) == 0
     except (OSError, AttributeError):
         return False
 
@@ -58,8 +58,8 @@ class Forked:
         if self.returncode is None:
             try:
                 pid, status = os.waitpid(self.pid, os.WNOHANG)
-            except ChildProcessError:   # not ours to wait for: cannot happen unless reaped elsewhere
-                self.returncode = -signal.SIGKILL
+            except ChildProcessError:   # reaped elsewhere (SIGCHLD ignored): 0, as Popen says
+                self.returncode = 0
                 return self.returncode
             if pid:
                 self.returncode = os.waitstatus_to_exitcode(status)
@@ -194,25 +194,38 @@ def _run_agent(args: list[str], log: str) -> None:
         os._exit(code if isinstance(code, int) else 1)
 
 
-def _fork_agent(args: list[str], log: str) -> int:
-    """Fork twice; returns the agent's pid (the middle process has exited, so the agent is the
-    launcher's, the nearest subreaper's, child)."""
-    r, w = os.pipe()
+def _fork_agent(args: list[str], log: str, server_fds: tuple[int, ...]) -> int:
+    """Fork twice; returns the agent's pid. The agent waits until the middle process has been
+    reaped, so that it already is the launcher's (the nearest subreaper's) child when it starts:
+    --exit-with-parent compares its parent's pid with the launcher's. ``server_fds``: the server's
+    own descriptors, which the agent closes (holding the reply pipe would hide the server's end
+    from the launcher)."""
+    pid_r, pid_w = os.pipe()
+    go_r, go_w = os.pipe()
     middle = os.fork()
     if middle == 0:
-        os.close(r)
-        agent = os.fork()
-        if agent == 0:
-            os.close(w)
-            _run_agent(args, log)   # never returns
-        os.write(w, b"%d\n" % agent)
-        os._exit(0)
-    os.close(w)
-    with os.fdopen(r, "rb") as fh:
-        line = fh.readline()
-    os.waitpid(middle, 0)
-    if not line:
-        raise OSError("the middle process exited before it forked the agent")
+        try:
+            agent = os.fork()
+            if agent == 0:
+                for fd in (pid_r, pid_w, go_w, *server_fds):
+                    os.close(fd)
+                os.read(go_r, 1)        # the middle is gone: our parent is the launcher
+                os.close(go_r)
+                _run_agent(args, log)   # never returns
+            os.write(pid_w, b"%d\n" % agent)
+        finally:
+            os._exit(0)
+    os.close(pid_w)
+    os.close(go_r)
+    try:
+        with os.fdopen(pid_r, "rb") as fh:
+            line = fh.readline()
+        os.waitpid(middle, 0)
+        if not line:
+            raise OSError("the middle process exited before it forked the agent")
+        os.write(go_w, b"g")
+    finally:
+        os.close(go_w)
     return int(line)
 
 
@@ -220,7 +233,10 @@ def serve(argv: list[str]) -> int:
     import gc
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C reaches the launcher, which stops us
-    requests, replies = sys.stdin.buffer, sys.stdout.buffer
+    # replies on a descriptor of their own; anything printed while importing goes to the log
+    replies = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    requests = sys.stdin.buffer
 
     def reply(obj: dict) -> None:
         replies.write(json.dumps(obj).encode() + b"\n")
@@ -233,7 +249,7 @@ def serve(argv: list[str]) -> int:
     for line in requests:
         try:
             req = json.loads(line)
-            reply({"pid": _fork_agent([str(a) for a in req["args"]], str(req["log"]))})
+            reply({"pid": _fork_agent([str(a) for a in req["args"]], str(req["log"]), (replies.fileno(),))})
         except (OSError, ValueError, KeyError, TypeError) as e:
             reply({"error": f"{type(e).__name__}: {e}"})
     return 0

@@ -72,7 +72,7 @@ class Supervisor:
                     self._fork_server = ForkServer(self.env, self.log_dir / "forkserver.log",
                                                    scenario, overrides)
                 child.proc = self._fork_server.start(child.args, child.log)
-            except OSError as e:  # agents start as their own programs from now on
+            except (OSError, ValueError) as e:  # agents start as their own programs from now on
                 with open(child.log, "a") as fh:
                     print(f"the fork server failed ({e}); starting agents with exec", file=fh)
                 self.fork_agents = False
