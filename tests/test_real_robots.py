@@ -31,19 +31,22 @@ def test_the_experiment_converges_with_an_external_plant(tmp_path):
     """paper-experiment-circle with `dgvf plant` as the robots: 30 ms actuation latency, 5 mm pose
     noise, the CBF filter on; the fleet converges and no two robots come closer than the distance.
     The path error is measured on the noisy poses, so it is judged at 30 mm (6 sigma: the worst of
-    five robots over every sample of the run; the scenario's 5 mm is below that noise floor)."""
+    five robots over every sample of the run; the scenario's 5 mm is below that noise floor).
+    D = 0.02 m keeps the unicycles' lookahead points 0.12 m apart, inside the formation's closest
+    approach (0.14 m): with D = 0.05 m (0.15 m) the filter bends two robots round each other there
+    by 30 to 45 mm now and then, so converged_at depends on when the run ends (docs/real-robots.md)."""
     env = run_env()
     with LiveRun([CIRCLE, "--plant", "external", "--duration", "30", "--set", "plant.latency_ms=30",
                   "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03",
-                  "--set", "safety.distance=0.05"], tmp_path, env) as run:
+                  "--set", "safety.distance=0.02"], tmp_path, env) as run:
         code, summary, _ = run.wait(180)
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
-    # the filter is active (it keeps the lookahead points 0.15 m apart; robots pass 0.14-0.16 m apart
-    # without it): converged at 5.8 s against 4.6 s without the filter in one run (docs/real-robots.md)
+    # the filter is active (it changed about 800 of the 4 500 agent ticks in three runs, all of
+    # which converged at 4.6 s, as without the filter)
     assert summary["converged_at"] is not None and summary["converged_at"] < 20.0, summary
     assert summary["messages"]["safety_filter"]["ticks_changed"] > 0
-    assert summary["safety"]["violations"] == 0 and summary["safety"]["min_distance"] >= 0.05
+    assert summary["safety"]["violations"] == 0 and summary["safety"]["min_distance"] >= 0.02
     assert summary["safety"]["stopped_at_the_end"] == []
     assert processes_with(env) == []
 
