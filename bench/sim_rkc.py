@@ -11,12 +11,14 @@ a nonlinear power iteration (every 25 steps, times 1.2). It runs in the simulato
 (`dgvf.core.sim.simulate`, its stepper replaced here) against Dormand-Prince at 1e-6 (the
 default); reference: Dormand-Prince at 1e-8 with at most 5 ms steps. Printed per run: steps,
 rejected steps, wall time, trajectory error (max over robots and 1 Hz samples), RKC's
-evaluations and its last spectral radius. One core.
+evaluations and its last spectral radius. One core. First it checks RKC's order (second) on a
+forced linear problem.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 
@@ -62,6 +64,11 @@ def coefficients(s):
     return mu_t1, c[1], stages
 
 
+def norm(v):
+    """Euclidean norm of a state tuple (arrays or floats)."""
+    return math.sqrt(sum(float(np.dot(c, c)) if np.ndim(c) else c * c for c in v))
+
+
 def comb(*terms):
     """sum of coef * tuple"""
     out = None
@@ -92,9 +99,8 @@ class RKC:
 
     def spectral_radius(self, t, y, F0):
         v = self.v if self.v is not None else F0
-        ynorm = math.sqrt(sum(float(np.dot(c, c)) if np.ndim(c) else c * c for c in y))
-        dyn = math.sqrt(np.finfo(float).eps) * (ynorm + 1.0)
-        vn = math.sqrt(sum(float(np.dot(c, c)) if np.ndim(c) else c * c for c in v))
+        dyn = math.sqrt(np.finfo(float).eps) * (norm(y) + 1.0)
+        vn = norm(v)
         if vn == 0.0:
             v = tuple(np.ones_like(c) if np.ndim(c) else 1.0 for c in y)
             vn = math.sqrt(sum(float(np.size(c)) for c in y))
@@ -103,7 +109,7 @@ class RKC:
         for _ in range(30):
             Fv, _ = self.F(t, tuple(a + b for a, b in zip(y, v, strict=True)))
             d = tuple(a - b for a, b in zip(Fv, F0, strict=True))
-            dn = math.sqrt(sum(float(np.dot(c, c)) if np.ndim(c) else c * c for c in d))
+            dn = norm(d)
             old, rho = rho, dn / dyn
             if dn == 0.0:
                 break
@@ -149,6 +155,28 @@ class RKC:
             self.since = 25
 
 
+def order_check() -> None:
+    """RKC's order on y1' = -2 (y1 - cos t) - sin t, y2' = y1 (exact: cos t, sin t) at t = 1, with
+    the number of stages held at s: the error should fall 4x per halving of the step."""
+    def rates(t, y):
+        return (-2.0 * (y[0] - math.cos(t)) - math.sin(t), y[0]), None
+
+    for s in (2, 5, 9):
+        errors = []
+        for h in (0.1, 0.05, 0.025, 0.0125):
+            step = RKC(rates)
+            step.rho = ((s - 1) ** 2 - 1) / (1.54 * h) + 1e-9   # the radius that gives s stages
+            step.since = -10**9                                  # never re-estimated
+            t, y = 0.0, (1.0, 0.0)
+            for _ in range(round(1.0 / h)):
+                y = step(t, y, h)[0]
+                step.accepted(True)
+                t += h
+            errors.append(abs(y[0] - math.cos(1.0)) + abs(y[1] - math.sin(1.0)))
+        ratios = ", ".join(f"{a / b:.2f}" for a, b in itertools.pairwise(errors))
+        print(f"# order check, s = {s}: error ratios per halving of the step {ratios}")
+
+
 def run(scenario, duration, rkc: bool):
     original = sim_module.make_stepper
     holder = {}
@@ -173,6 +201,7 @@ def main() -> None:
     args = ap.parse_args()
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     T = args.duration
+    order_check()
     print(f"# one core; {T:g} s simulated; trajectory error against Dormand-Prince at 1e-8, steps <= 5 ms")
     print("| case | method | atol | steps | rejected | wall (s) | trajectory error (m) | work |")
     print("|---|---|---|---|---|---|---|---|")

@@ -74,9 +74,7 @@ class Forked:
                 os.close(fd)
             if not readable:
                 raise subprocess.TimeoutExpired(self.args, timeout)
-            _, status = os.waitpid(self.pid, 0)
-            self.returncode = os.waitstatus_to_exitcode(status)
-        return self.returncode
+        return self.poll()   # it has exited: the poll reaps it
 
     def send_signal(self, sig: int) -> None:
         if self.poll() is None:
@@ -104,6 +102,8 @@ class ForkServer:
                                          env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=fh)
         self._lock = threading.Lock()
         if self._read() != {"ready": True}:
+            self.proc.kill()   # whatever it is doing, it is no fork server
+            self.proc.wait()
             raise OSError(f"the fork server did not start (see {log})")
 
     def _read(self) -> dict:
