@@ -388,16 +388,20 @@ class Agent:
 
     def run(self, epoch: float, stop: Stop, config: protocol.FleetConfig | None = None) -> None:
         period_wall, net = self.period_wall, self.s.spec.network
-        k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
+        # tick k, simulated time k T, at wall time epoch + (k + phase) T_wall
+        phase = self.i / self.s.count if net.stagger and self.robot is None else 0.0
+        epoch_i = epoch + phase * period_wall
+        k = max(0, math.ceil((time.time() - epoch_i) / period_wall - 1e-9))
         if config is not None and config.seq > 0:  # the fleet was reconfigured before this start
             self.adopt(config, k)
         self.start(epoch, k)
         log(self.i, f"running as pid {os.getpid()} (incarnation {self.inc:08x}): {net.rate_hz:g} Hz "
-                    f"from tick {k}; subscribes to: {' '.join(self.subscribed)}")
+                    + (f"{phase * period_wall * 1e3:.1f} ms after the grid " if phase else "")
+                    + f"from tick {k}; subscribes to: {' '.join(self.subscribed)}")
         gc.freeze()  # start-up objects never die: keep collections from walking them every tick
-        while stop.wait_until(epoch + k * period_wall):
+        while stop.wait_until(epoch_i + k * period_wall):
             now = time.time()
-            lateness = now - (epoch + k * period_wall)
+            lateness = now - (epoch_i + k * period_wall)
             if lateness > period_wall:      # whole periods missed: go on from the current tick
                 jump = int(lateness / period_wall)
                 self.skipped += jump

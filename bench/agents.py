@@ -122,14 +122,50 @@ def stop_all(procs) -> None:
             p.wait()
 
 
-def window(start: float, seconds: float, agents: list[int], extra_pid: int | None = None):
+# perf's samples by the library they fell in: what runs the agent's Python, Zenoh, the kernel
+PROFILE_PARTS = {"python": "the Python interpreter", "zenoh": "Zenoh (zenoh.abi3.so)",
+                 "kernel": "the kernel", "other": "libc and the rest"}
+PERF_HZ = 499  # not a multiple of the agents' rates, so the samples do not alias with their grid
+
+
+def profile_part(dso: str) -> str:
+    name = dso.rsplit("/", 1)[-1]
+    if name.startswith(("libpython", "python")) or ".cpython-" in name:
+        return "python"
+    if name.startswith("zenoh"):
+        return "zenoh"
+    if name in ("[kernel.kallsyms]", "[vdso]"):
+        return "kernel"
+    return "other"
+
+
+def perf_split(data: Path, pids: list[int], ticks: float) -> dict[str, float]:
+    """ms of CPU per agent tick, by PROFILE_PARTS, from `perf record -a` samples of these processes."""
+    wanted = set(pids)
+    out = subprocess.run(["perf", "script", "-i", str(data), "-F", "pid,ip,dso"], capture_output=True, text=True,
+                         check=True).stdout
+    counts = dict.fromkeys(PROFILE_PARTS, 0)
+    for line in out.splitlines():  # "PID IP (DSO)"
+        pid, _ip, dso = [*line.split(None, 2), "", ""][:3]
+        if pid.isdigit() and int(pid) in wanted:
+            counts[profile_part(dso.strip().strip("()"))] += 1
+    return {part: c / PERF_HZ * 1000 / ticks for part, c in counts.items()}
+
+
+def window(start: float, seconds: float, agents: list[int], extra_pid: int | None = None,
+           profile: Path | None = None):
     """Over [start, start + seconds]: the machine's busy fraction, the agents' CPU seconds per
-    second by the scheduler, and one more process's share (tick-accounted, the monitor's)."""
+    second by the scheduler, and one more process's share (tick-accounted, the monitor's).
+    With ``profile``, `perf record` samples the whole machine into that file meanwhile."""
     time.sleep(max(0.0, start - time.time()))
     b0, t0 = cpu_times()
     s0, w0 = sched_cpu(agents), time.monotonic()
     p0 = proc_cpu(extra_pid) if extra_pid else 0.0
+    perf = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", str(PERF_HZ), "-a", "-o", str(profile),
+                             "--", "sleep", str(seconds)], stdout=subprocess.DEVNULL) if profile else None
     time.sleep(seconds)
+    if perf is not None and perf.wait(timeout=60) != 0:
+        raise RuntimeError(f"perf record failed ({perf.returncode})")
     b1, t1 = cpu_times()
     s1, w1 = sched_cpu(agents), time.monotonic()
     p1 = proc_cpu(extra_pid) if extra_pid else 0.0
@@ -145,7 +181,8 @@ def quantiles(values: list[float]) -> tuple[float, float]:
     return v[len(v) // 2], v[min(len(v) - 1, int(0.99 * len(v)))]
 
 
-def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path, features: tuple[str, ...] = ()) -> dict:
+def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path, features: tuple[str, ...] = (),
+             profile: Path | None = None) -> dict:
     router, endpoint = start_router(tmp / "bare-router.log")
     epoch = time.time() + 3.0 + 0.06 * n
     duration = warmup + seconds + 2.0
@@ -154,7 +191,7 @@ def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path, feat
                                stdout=subprocess.PIPE)
               for i in range(n)]
     try:
-        busy, sched, _ = window(epoch + warmup, seconds, [p.pid for p in agents])
+        busy, sched, _ = window(epoch + warmup, seconds, [p.pid for p in agents], profile=profile)
         rss, pss = memory_mb([p.pid for p in agents])
         results = [json.loads(p.communicate(timeout=60)[0]) for p in agents]
     finally:
@@ -167,11 +204,12 @@ def run_bare(n: int, rate: float, warmup: float, seconds: float, tmp: Path, feat
     return {"busy": busy, "ms_per_tick": busy * ncpu / (n * rate) * 1000,
             "sched_ms_per_tick": sched / (n * rate) * 1000,
             "on_time": 100 * (ticks - late) / ticks,
-            "age_p50": p50, "age_p99": p99, "rss": rss, "pss": pss}
+            "age_p50": p50, "age_p99": p99, "rss": rss, "pss": pss,
+            **({"split": perf_split(profile, [p.pid for p in agents], n * rate * seconds)} if profile else {})}
 
 
 def run_dgvf(n: int, rate: float, warmup: float, seconds: float, tmp: Path, scenario: str,
-             overrides: list[str], fork: bool) -> dict:
+             overrides: list[str], fork: bool = True, profile: Path | None = None) -> dict:
     router, endpoint = start_router(tmp / "dgvf-router.log")
     epoch = time.time() + 4.0 + 0.25 * n  # every agent process must be up by then
     T = (warmup + seconds + 2.0)
@@ -196,7 +234,8 @@ def run_dgvf(n: int, rate: float, warmup: float, seconds: float, tmp: Path, scen
         else:
             agents += [subprocess.Popen([*DGVF, "agent", "--id", str(i), *common], stdout=subprocess.DEVNULL,
                                         stderr=open(tmp / f"agent-{i}.log", "wb")) for i in range(n)]
-        busy, sched, monitor_share = window(epoch + warmup, seconds, [p.pid for p in agents], monitor.pid)
+        busy, sched, monitor_share = window(epoch + warmup, seconds, [p.pid for p in agents], monitor.pid,
+                                            profile)
         rss, pss = memory_mb([p.pid for p in agents])
         monitor.wait(timeout=T + 60)
         data = json.loads(summary.read_text())
@@ -212,7 +251,8 @@ def run_dgvf(n: int, rate: float, warmup: float, seconds: float, tmp: Path, scen
             "age_p50": m["information_age_ms"]["p50"], "age_p99": m["information_age_ms"]["p99"],
             "rss": rss, "pss": pss, "late_starts": len(late_starts),
             "path_error": data["final"]["path_error_max"],
-            "sent_per_s": m["sent"] / n / max(data["sim_time"], 1e-9)}  # coordination messages per agent
+            "sent_per_s": m["sent"] / n / max(data["sim_time"], 1e-9),  # coordination messages per agent
+            **({"split": perf_split(profile, [p.pid for p in agents], n * rate * seconds)} if profile else {})}
 
 
 def print_header() -> None:
@@ -281,7 +321,7 @@ def main() -> None:
     if not args.no_formation:
         rate = args.formation_rate
         d = run_dgvf(82, rate, args.warmup, args.window, tmp, "paper-formation",
-                     trigger if args.trigger != "periodic" else [], fork)
+                     [*(trigger if args.trigger != "periodic" else []), *args.set], fork)
         print(f"\npaper-formation, 82 agents (4 neighbours each) at {rate:g} Hz, trigger {args.trigger}: "
               f"machine busy {100 * d['busy']:.0f} %, "
               f"{d['sched_ms_per_tick']:.3f} ms CPU per agent tick by the scheduler "

@@ -177,6 +177,43 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
         assert keys == [*expected, f"dgvf/{s.name}/target/target/pose", f"dgvf/{s.name}/command"]
 
 
+def test_staggered_agents_tick_at_their_own_offsets_on_the_shared_grid(tmp_path):
+    """network.stagger: robot i stamps tick k (simulated time k T) about i/N of a period after the
+    grid. Lateness common to every agent cancels in the spread of the residuals."""
+    from zenoh.handlers import FifoChannel
+
+    from dgvf.core.scenario.build import load
+    from dgvf.runtime.net import open_session
+
+    s = load("paper-experiment-circle")
+    T, n = 1.0 / s.spec.network.rate_hz, s.count
+    procs = Processes(run_env())
+    try:
+        endpoint, epoch, _ = start_swarm(tmp_path, procs, "paper-experiment-circle",
+                                         ["--set", "network.stagger=true"])
+        session = open_session("client", [endpoint])
+        try:
+            sub = session.declare_subscriber(f"dgvf/{s.name}/agent/*/coord", FifoChannel(1 << 14))
+            time.sleep(max(0.0, epoch - time.time()) + 3.0)
+            samples = []
+            while (x := sub.try_recv()) is not None:
+                samples.append(msgspec.msgpack.decode(x.payload.to_bytes()))
+        finally:
+            session.close()
+    finally:
+        procs.stop()
+    residual = []
+    for i in range(n):  # how long after its own offset robot i stamps its messages
+        after_grid = [t_wall - (epoch + t_sim) for _v, sender, _inc, _seq, t_sim, t_wall, _w in samples
+                      if sender == i and t_sim > 0.5]
+        assert len(after_grid) > 30, i
+        residual.append(float(np.median(after_grid)) - i / n * T)
+    assert min(residual) > -0.5e-3, residual            # never before its offset
+    assert max(residual) - min(residual) < T / (2 * n), residual  # offsets of T / n apart, not 0
+    for i in range(1, n):
+        assert f"{1e3 * i / n * T:.1f} ms after the grid" in (tmp_path / f"agent-{i}.log").read_text()
+
+
 def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(tmp_path):
     procs = Processes(run_env())
     try:

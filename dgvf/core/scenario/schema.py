@@ -338,6 +338,10 @@ class Network(_Strict, kw_only=True):
     neighbour_timeout: Positive = 0.5      # s; a silent neighbour leaves the consensus sum
     prediction: Literal["nominal", "none"] = "nominal"  # w_j + w*' (t - t_j), or hold
     trigger: Literal["periodic", "event"] = "periodic"  # publish w every tick, or on events
+    # robot i of N runs its ticks i / N of a period after the shared grid, so that many processes
+    # on one machine do not all wake at once (robots with an external plant stay on the grid, as
+    # their plant does)
+    stagger: bool = False
     event: EventTrigger = msgspec.field(default_factory=EventTrigger)
 
 
