@@ -1,8 +1,9 @@
 """`dgvf agent --scenario S --id I`: one robot as its own OS process.
 
 The loop ticks at the scenario's rate on a grid shared by every process (tick k at wall time
-epoch + k T / time_scale, simulated time k T): no drift; late ticks are counted, and periods
-missed entirely are skipped and integrated over. At each tick the agent
+epoch + k T / time_scale, simulated time k T; with network.stagger robot i of N runs it i/N of a
+period later): no drift; late ticks are counted, and periods missed entirely are skipped and
+integrated over. At each tick the agent
 
 1. receives: takes what arrived from each neighbour (and the target, if it tracks it), checks
    each message's form (dgvf.runtime.protocol) and values (dgvf.runtime.admission), passes the
@@ -396,7 +397,7 @@ class Agent:
             self.adopt(config, k)
         self.start(epoch, k)
         log(self.i, f"running as pid {os.getpid()} (incarnation {self.inc:08x}): {net.rate_hz:g} Hz "
-                    + (f"{phase * period_wall * 1e3:.1f} ms after the grid " if phase else "")
+                    + (f"({phase * period_wall * 1e3:.1f} ms after the grid) " if phase else "")
                     + f"from tick {k}; subscribes to: {' '.join(self.subscribed)}")
         gc.freeze()  # start-up objects never die: keep collections from walking them every tick
         while stop.wait_until(epoch_i + k * period_wall):

@@ -122,19 +122,22 @@ def stop_all(procs) -> None:
             p.wait()
 
 
-# perf's samples by the library they fell in: what runs the agent's Python, Zenoh, the kernel
-PROFILE_PARTS = {"python": "the Python interpreter", "zenoh": "Zenoh (zenoh.abi3.so)",
-                 "kernel": "the kernel", "other": "libc and the rest"}
+# perf's samples by the library they fell in
+PROFILE_PARTS = {"python": "the Python interpreter (libpython)",
+                 "extensions": "compiled extension modules (msgspec, math, ...)",
+                 "zenoh": "Zenoh (zenoh.abi3.so)", "kernel": "the kernel", "other": "libc and the rest"}
 PERF_HZ = 499  # not a multiple of the agents' rates, so the samples do not alias with their grid
 
 
 def profile_part(dso: str) -> str:
-    name = dso.rsplit("/", 1)[-1]
-    if name.startswith(("libpython", "python")) or ".cpython-" in name:
+    name = dso.removesuffix(" (deleted)").rsplit("/", 1)[-1]
+    if name.startswith(("libpython", "python")):
         return "python"
+    if ".cpython-" in name:
+        return "extensions"
     if name.startswith("zenoh"):
         return "zenoh"
-    if name in ("[kernel.kallsyms]", "[vdso]"):
+    if name.startswith("[") and name != "[vdso]":  # the kernel and its modules; the vdso runs in user space
         return "kernel"
     return "other"
 
@@ -148,7 +151,7 @@ def perf_split(data: Path, pids: list[int], ticks: float) -> dict[str, float]:
     for line in out.splitlines():  # "PID IP (DSO)"
         pid, _ip, dso = [*line.split(None, 2), "", ""][:3]
         if pid.isdigit() and int(pid) in wanted:
-            counts[profile_part(dso.strip().strip("()"))] += 1
+            counts[profile_part(dso.strip().removeprefix("(").removesuffix(")"))] += 1
     return {part: c / PERF_HZ * 1000 / ticks for part, c in counts.items()}
 
 
@@ -161,11 +164,19 @@ def window(start: float, seconds: float, agents: list[int], extra_pid: int | Non
     b0, t0 = cpu_times()
     s0, w0 = sched_cpu(agents), time.monotonic()
     p0 = proc_cpu(extra_pid) if extra_pid else 0.0
-    perf = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", str(PERF_HZ), "-a", "-o", str(profile),
-                             "--", "sleep", str(seconds)], stdout=subprocess.DEVNULL) if profile else None
+    # -B: no build-id pass at the end, which would fall in the next reading of /proc/stat
+    perf = None
+    if profile is not None:
+        perf = subprocess.Popen(["perf", "record", "-q", "-B", "-e", "cpu-clock", "-F", str(PERF_HZ), "-a",
+                                 "-o", str(profile), "--", "sleep", str(seconds)], stdout=subprocess.DEVNULL)
     time.sleep(seconds)
-    if perf is not None and perf.wait(timeout=60) != 0:
-        raise RuntimeError(f"perf record failed ({perf.returncode})")
+    if perf is not None:
+        try:
+            if perf.wait(timeout=60) != 0:
+                raise RuntimeError(f"perf record failed ({perf.returncode})")
+        finally:
+            if perf.poll() is None:
+                perf.kill()
     b1, t1 = cpu_times()
     s1, w1 = sched_cpu(agents), time.monotonic()
     p1 = proc_cpu(extra_pid) if extra_pid else 0.0

@@ -266,12 +266,15 @@ class Observer:
         u = (t - t0) / (t1 - t0)
         return tuple(a + u * (b - a) for a, b in zip(p0, p1, strict=True))
 
-    def ready(self, final: bool = False, t_now: float | None = None, grace: float = 1.0) -> list[Sample]:
+    def ready(self, final: bool = False, t_now: float | None = None, grace: float | None = None) -> list[Sample]:
         """Samples that are complete, or that newer samples (or the clock) show will stay incomplete.
 
         ``t_now``: the simulated time now; ticks older than ``grace`` seconds of it with no report
-        at all become empty samples (only once the clock is started, see start_clock).
+        at all become empty samples (only once the clock is started, see start_clock). By default
+        1 s, and at least two periods: a staggered robot reports up to a period after the grid.
         """
+        if grace is None:
+            grace = max(1.0, 2 * self.period)
         out = []
         step = self.telemetry_ticks
         if t_now is not None and self.first_tick is not None:

@@ -179,7 +179,8 @@ def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
 
 def test_staggered_agents_tick_at_their_own_offsets_on_the_shared_grid(tmp_path):
     """network.stagger: robot i stamps tick k (simulated time k T) about i/N of a period after the
-    grid. Lateness common to every agent cancels in the spread of the residuals."""
+    grid, and counts its lateness from there. Lateness common to every agent cancels in the
+    spread of the residuals; a low quantile keeps the load of other processes out."""
     from zenoh.handlers import FifoChannel
 
     from dgvf.core.scenario.build import load
@@ -187,31 +188,39 @@ def test_staggered_agents_tick_at_their_own_offsets_on_the_shared_grid(tmp_path)
 
     s = load("paper-experiment-circle")
     T, n = 1.0 / s.spec.network.rate_hz, s.count
+    after_grid: dict[int, list[float]] = {i: [] for i in range(n)}
+    stats: dict[int, list] = {}
     procs = Processes(run_env())
     try:
         endpoint, epoch, _ = start_swarm(tmp_path, procs, "paper-experiment-circle",
                                          ["--set", "network.stagger=true"])
         session = open_session("client", [endpoint])
         try:
-            sub = session.declare_subscriber(f"dgvf/{s.name}/agent/*/coord", FifoChannel(1 << 14))
-            time.sleep(max(0.0, epoch - time.time()) + 3.0)
-            samples = []
-            while (x := sub.try_recv()) is not None:
-                samples.append(msgspec.msgpack.decode(x.payload.to_bytes()))
+            sub = session.declare_subscriber(f"dgvf/{s.name}/agent/*/*", FifoChannel(1 << 14))
+
+            def heard_enough() -> bool:
+                while (x := sub.try_recv()) is not None:
+                    kind, fields = str(x.key_expr).rsplit("/", 1)[1], msgspec.msgpack.decode(x.payload.to_bytes())
+                    if kind == "coord" and fields[4] > 0.5:   # t_wall - (epoch + t_sim)
+                        after_grid[fields[1]].append(fields[5] - (epoch + fields[4]))
+                    elif kind == "stats" and fields[3] > 2.0:  # its counters (ticks, late, ...) after 2 s
+                        stats[fields[1]] = fields
+                return len(stats) == n and all(len(v) >= 60 for v in after_grid.values())
+
+            assert wait_until(heard_enough, max(0.0, epoch - time.time()) + 30), (
+                {i: len(v) for i, v in after_grid.items()}, sorted(stats))
         finally:
             session.close()
     finally:
         procs.stop()
-    residual = []
-    for i in range(n):  # how long after its own offset robot i stamps its messages
-        after_grid = [t_wall - (epoch + t_sim) for _v, sender, _inc, _seq, t_sim, t_wall, _w in samples
-                      if sender == i and t_sim > 0.5]
-        assert len(after_grid) > 30, i
-        residual.append(float(np.median(after_grid)) - i / n * T)
+    residual = [float(np.quantile(after_grid[i], 0.1)) - i / n * T for i in range(n)]
     assert min(residual) > -0.5e-3, residual            # never before its offset
+    assert min(residual) < T / (2 * n), residual        # and on it, not shifted
     assert max(residual) - min(residual) < T / (2 * n), residual  # offsets of T / n apart, not 0
-    for i in range(1, n):
-        assert f"{1e3 * i / n * T:.1f} ms after the grid" in (tmp_path / f"agent-{i}.log").read_text()
+    for i in range(1, n):  # counted from the grid, robots 3 and 4 (0.6 and 0.8 T) would be always late
+        _v, _id, _inc, _t, _wall, ticks, late = stats[i][:7]
+        assert late < 0.5 * ticks, (i, ticks, late)
+        assert f"({1e3 * i / n * T:.1f} ms after the grid)" in (tmp_path / f"agent-{i}.log").read_text()
 
 
 def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(tmp_path):

@@ -313,8 +313,9 @@ def empty_histogram() -> list[int]:
     return [0] * (len(LATENCY_EDGES_MS) - 1)
 
 
-# Information age counts whole periods: every agent ticks on the shared grid, so the value used at
-# a tick is exactly a whole number of periods old (log bins would blur 80 ms into 79-100 ms).
+# Information age counts whole periods: every agent's tick k is at simulated time k T (on the
+# shared grid or staggered), so the value used at a tick is exactly a whole number of periods
+# old (log bins would blur 80 ms into 79-100 ms).
 AGE_BINS = 64  # 0, 1, ..., 63 periods; the last bin holds 63 or more
 
 

@@ -339,8 +339,8 @@ class Network(_Strict, kw_only=True):
     prediction: Literal["nominal", "none"] = "nominal"  # w_j + w*' (t - t_j), or hold
     trigger: Literal["periodic", "event"] = "periodic"  # publish w every tick, or on events
     # robot i of N runs its ticks i / N of a period after the shared grid, so that many processes
-    # on one machine do not all wake at once (robots with an external plant stay on the grid, as
-    # their plant does)
+    # on one machine do not all wake at once (no effect with an external plant: its robots stay
+    # on the grid, as their plant does)
     stagger: bool = False
     event: EventTrigger = msgspec.field(default_factory=EventTrigger)
 
