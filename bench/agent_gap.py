@@ -11,8 +11,8 @@ the step added, and the memory per agent. What is left between the last bare ste
 the agent's own Python work (bench/agent_tick.py measures it without the network).
 
 ``--perf`` also samples the whole machine with `perf record` (cpu-clock, 499 Hz) over each window
-and splits every agent's CPU per tick by where it ran: the Python interpreter (libpython and the
-extension modules), Zenoh's library, the kernel, libc and the rest (needs perf: Debian's
+and splits every agent's CPU per tick by where it ran: the Python interpreter (libpython), the
+compiled extension modules, Zenoh's library, the kernel, libc and the rest (needs perf: Debian's
 linux-perf). ``--no-ladder`` runs only the bare agent and dgvf's.
 """
 

@@ -13,7 +13,7 @@ def test_a_sample_waits_for_a_staggered_robot_that_reports_late_in_a_slow_period
     """At 0.5 Hz the last of five staggered robots stamps tick k 1.6 s after the grid, later than
     the 1 s of silence that otherwise closes a sample: the sample must wait for it."""
     s = load("paper-experiment-circle", ["network.rate_hz=0.5", "network.telemetry_hz=0.5", "network.stagger=true"])
-    T, n = 2.0, s.count
+    T, n = 1.0 / s.spec.network.rate_hz, s.count
     agents = [Agent(s, i, 1.0) for i in range(n)]
     obs = Observer(s)
     k, t = 1, 2.0

@@ -201,7 +201,7 @@ def test_staggered_agents_tick_at_their_own_offsets_on_the_shared_grid(tmp_path)
             def heard_enough() -> bool:
                 while (x := sub.try_recv()) is not None:
                     kind, fields = str(x.key_expr).rsplit("/", 1)[1], msgspec.msgpack.decode(x.payload.to_bytes())
-                    if kind == "coord" and fields[4] > 0.5:   # t_wall - (epoch + t_sim)
+                    if kind == "coord" and fields[4] > 0.5:   # when, after the grid, it stamped t_sim
                         after_grid[fields[1]].append(fields[5] - (epoch + fields[4]))
                     elif kind == "stats" and fields[3] > 2.0:  # its counters (ticks, late, ...) after 2 s
                         stats[fields[1]] = fields
