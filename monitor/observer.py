@@ -110,6 +110,9 @@ class Observer:
         self.edges = s.graph.edges
         self.telemetry_ticks = max(1, round(s.spec.network.rate_hz / s.spec.network.telemetry_hz))
         self.period = 1.0 / s.spec.network.rate_hz
+        # silence that closes a sample (s): 1 s, and at least two periods, since a staggered robot
+        # reports up to a period after the grid
+        self.grace = max(1.0, 2 * self.period)
         self.buckets: dict[int, dict[int, protocol.State]] = {}
         self.done_tick = -1
         self.first_tick: int | None = None   # empty samples are made from here on (set with the epoch)
@@ -266,19 +269,16 @@ class Observer:
         u = (t - t0) / (t1 - t0)
         return tuple(a + u * (b - a) for a, b in zip(p0, p1, strict=True))
 
-    def ready(self, final: bool = False, t_now: float | None = None, grace: float | None = None) -> list[Sample]:
+    def ready(self, final: bool = False, t_now: float | None = None) -> list[Sample]:
         """Samples that are complete, or that newer samples (or the clock) show will stay incomplete.
 
-        ``t_now``: the simulated time now; ticks older than ``grace`` seconds of it with no report
-        at all become empty samples (only once the clock is started, see start_clock). By default
-        1 s, and at least two periods: a staggered robot reports up to a period after the grid.
+        ``t_now``: the simulated time now; ticks older than ``self.grace`` seconds of it with no
+        report at all become empty samples (only once the clock is started, see start_clock).
         """
-        if grace is None:
-            grace = max(1.0, 2 * self.period)
         out = []
         step = self.telemetry_ticks
         if t_now is not None and self.first_tick is not None:
-            last_due = math.floor((t_now - grace) / self.period / step) * step
+            last_due = math.floor((t_now - self.grace) / self.period / step) * step
             tick = max(self.first_tick, self.done_tick + step if self.done_tick >= 0 else 0)
             while tick <= last_due:
                 self.buckets.setdefault(tick, {})
@@ -289,7 +289,7 @@ class Observer:
             states = self.buckets[tick]
             complete = expected <= states.keys()
             stale = newest - tick >= 2 * step
-            overdue = t_now is not None and tick * self.period <= t_now - grace
+            overdue = t_now is not None and tick * self.period <= t_now - self.grace
             if not (complete or stale or overdue or final):
                 break
             del self.buckets[tick]
