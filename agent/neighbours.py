@@ -133,11 +133,15 @@ class NeighbourTable:
 
     def release(self, now: float, t_sim: float) -> None:
         """Apply messages due by wall time ``now``; choose the neighbours in the sum at ``t_sim``."""
-        for link in self.links.values():
-            link.release(now)
-        self._active = [link for link in self.links.values() if link.fresh(t_sim, self.timeout)]
-        for link in self._active:
-            link.age[age_bin((t_sim - link.value.t_sim) / self.period)] += 1
+        active, timeout, period = [], self.timeout, self.period
+        for link in self.links.values():  # every tick: Link.release and Link.fresh, inlined
+            if link._pending:
+                link.release(now)
+            v = link.value
+            if v is not None and t_sim - v.t_sim <= timeout:
+                active.append(link)
+                link.age[age_bin((t_sim - v.t_sim) / period)] += 1
+        self._active = active
 
     @property
     def active(self) -> int:

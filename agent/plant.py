@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 
 from dgvf.core.backend import SCALAR
-from dgvf.core.field import coordination
+from dgvf.core.field import coordination_sum
 from dgvf.core.integrate import Stepper, make_stepper
 from dgvf.core.limits import Limits
 from dgvf.core.scalar_step import ScalarSplitStep
@@ -60,12 +60,14 @@ class ClosedLoop:
         ig = scenario.spec.integration
         implicit = dyn.model.exact_transport
         self.h0 = min(1e-3, ig.max_step)
+        self.fused = None
         if implicit and dyn.model.v_max == math.inf:
             # The fused scalar split step: the same arithmetic, ~4x faster (dgvf/core/scalar_step.py).
             fused = ScalarSplitStep(dyn, self.ref, ig.atol, ig.rtol, leader_gain=self.kc_leader)
             fused.neighbours = table.sums_at
             fused.target = self._target
             fused.leader = self._leader if leader is not None else None
+            self.fused = fused
             self.stepper = Stepper(fused, lambda y, est, err: err, order=1, h=self.h0, h_max=ig.max_step)
             return
         rates = dyn.relaxation_rates if implicit else dyn.rates
@@ -88,16 +90,16 @@ class ClosedLoop:
         """(c_1, ..., c_m) at time t from the neighbours' values predicted to t (and the leader's
         on w1)."""
         n = self.n
-        values = self.table.values_at(t)
+        d, S = self.table.sums_at(t)
         leader = self._leader(t)
         self._heard_leader = leader is not None
-        return tuple(coordination(y[n + 1 + k], self.ref[k], values[k], self.kc[k],
-                                  leader if k == 0 else None, self.kc_leader)
+        return tuple(coordination_sum(y[n + 1 + k], self.ref[k], d, S[k], self.kc[k],
+                                      leader if k == 0 else None, self.kc_leader)
                      for k in range(self.m))
 
     def problem(self, y: tuple, t: float) -> str | None:
         """Why the state y at time t is unacceptable, or None."""
-        if not all(math.isfinite(c) for c in y):
+        if not all(map(math.isfinite, y)):
             return "not finite"
         lim = self.limits
         if lim is None:
@@ -105,8 +107,8 @@ class ClosedLoop:
         n = self.n
         if not lim.inside(y[:n], margin=lim.orbit_reach + 1.0):
             return "outside the workspace"
-        for k, (s, r, p, bound) in enumerate(zip(self.speeds, self.ref, self.phase, lim.w_deviation, strict=True)):
-            if abs(y[n + 1 + k] - s * t - r - p) > bound:
+        for k, w in enumerate(y[n + 1:]):  # every tick: plain indexing, no zip
+            if abs(w - self.speeds[k] * t - self.ref[k] - self.phase[k]) > lim.w_deviation[k]:
                 return f"w{k + 1} out of range"
         return None
 
@@ -130,7 +132,10 @@ class ClosedLoop:
 
     def _rates(self, t: float) -> tuple | None:
         try:
-            F = self.dyn.rates(self.y, self.coordination(t, self.y), self._target(t), SCALAR)[0]
+            if self.fused is not None:  # the same derivative without building a Field
+                F = self.fused.rates(t, self.y)
+            else:
+                F = self.dyn.rates(self.y, self.coordination(t, self.y), self._target(t), SCALAR)[0]
         except (ArithmeticError, ValueError):
             return None
         return F if all(math.isfinite(c) for c in F) else None

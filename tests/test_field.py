@@ -14,6 +14,7 @@ from dgvf.core.field import (
     coordination,
     coordination_all,
     coordination_directed,
+    coordination_sum,
     guiding_field,
     leader_coordination,
 )
@@ -235,6 +236,11 @@ def test_coordination_one_robot_equals_the_laplacian_form(rng):
             led = coordination(w[i], ref[i], [(w[j], ref[j]) for j in G.neighbours[i]], 2.5,
                                leader=0.4, kc_leader=1.5)
             assert led == pytest.approx(all_at_once[i] - 1.5 * (w[i] - ref[i] - 0.4), abs=1e-12)
+            nb = G.neighbours[i]   # the robot process's form, from the sum over its neighbours
+            S = sum(w[j] - ref[j] for j in nb)
+            assert coordination_sum(w[i], ref[i], len(nb), S, 2.5) == pytest.approx(one, abs=1e-12)
+            assert coordination_sum(w[i], ref[i], len(nb), S, 2.5, leader=0.4,
+                                    kc_leader=1.5) == pytest.approx(led, abs=1e-12)
 
 
 def test_consensus_reaches_the_offsets(rng):

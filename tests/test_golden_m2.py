@@ -1,10 +1,17 @@
 """Two behaviours compute exactly what they computed before the m-behaviour generalisation.
 
-tests/golden/m2.json was written by tests/golden/record_m2.py at commit 80e7e7f (two behaviours
-only). Where this machine's transcendental functions match the recording's (``fingerprint``),
-every float must be equal, bit for bit: the generalised code keeps the arithmetic order of m = 2.
-Elsewhere a different libm or SIMD kernel changes the last bits of sin and cos, and adaptive steps
-amplify them, so the comparison falls back to a tolerance and says so.
+tests/golden/m2*.json were written by tests/golden/record_m2.py on the code of commit 80e7e7f (two
+behaviours only), one file per kind of machine: a different libm or SIMD kernel changes the last
+bits of sin and cos. The test takes the recording whose ``fingerprint`` (a digest of a few
+transcendental functions) is this machine's, and then every float must be equal, bit for bit:
+the generalised code keeps the arithmetic order of m = 2. On a machine with no recording the
+scalar building blocks (single evaluations) are compared to a tolerance, and the runs are skipped
+with the reason: adaptive steps amplify last-bit differences, and the recorded transients under
+the old error control (relative to |phi|) then differ by percents, which no tolerance can tell
+from a real change. To record a machine (a few minutes):
+
+    git worktree add /tmp/m2 688599b && cd /tmp/m2 && PYTHONPATH=. python tests/golden/record_m2.py
+    cp /tmp/m2/tests/golden/m2.json tests/golden/m2-FP.json   # FP: its "fingerprint"'s first 12 digits
 """
 
 from __future__ import annotations
@@ -16,8 +23,11 @@ import numpy as np
 import pytest
 from golden import record_m2 as rec
 
-DATA = json.loads(Path(rec.OUT).read_text())
-SAME_MACHINE = DATA["fingerprint"] == rec.fingerprint()
+RECORDINGS = [json.loads(p.read_text()) for p in sorted(Path(rec.OUT).parent.glob("m2*.json"))]
+FINGERPRINT = rec.fingerprint()
+_ours = [d for d in RECORDINGS if d["fingerprint"] == FINGERPRINT]
+SAME_MACHINE = bool(_ours)
+DATA = _ours[0] if _ours else RECORDINGS[0]
 #: built-ins whose defaults changed since the recording, and the keys that restore the recorded
 #: behaviour: paper-enclosing's target is pinned now (the paper's unpinned DGVF is the
 #: recording), and the fast orbits are recorded at 40 Hz for smooth figures (record times are
@@ -40,6 +50,12 @@ def assert_same(ours, recorded, what):
         assert np.allclose(ours, recorded, rtol=1e-6, atol=1e-9), f"{what} (other libm: to 1e-6)"
 
 
+def require_recording():
+    if not SAME_MACHINE:
+        pytest.skip(f"no recording of whole runs for this machine's libm (fingerprint "
+                    f"{FINGERPRINT[:12]}): see this file's docstring to record one")
+
+
 def compare_summaries(ours: dict, recorded: dict, what: str):
     for key, value in recorded.items():
         if isinstance(value, dict):
@@ -52,13 +68,13 @@ def compare_summaries(ours: dict, recorded: dict, what: str):
 
 
 def check_sim_case(case):
+    require_recording()
     overrides = OLD_INTEGRATION + RESTORE.get(case["scenario"], []) + case["overrides"]
     ours = rec.sim_case(case["scenario"], overrides, case["duration"])
     what = f"{case['scenario']} {case['overrides']}"
     compare_summaries(ours["summary"], case["summary"], what)
     assert_same(ours["final_state"], case["final_state"], f"{what}: final state")
-    if SAME_MACHINE:
-        assert ours["digests"] == case["digests"], f"{what}: recorded errors or trajectories differ"
+    assert ours["digests"] == case["digests"], f"{what}: recorded errors or trajectories differ"
 
 
 @pytest.mark.parametrize("case", DATA["fast"], ids=lambda c: f"{c['scenario']}{c['overrides']}")

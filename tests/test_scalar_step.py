@@ -73,6 +73,37 @@ def test_fused_step_equals_the_generic_step(n, m, tracking, ff, pinned, x, w, nb
     assert errf == pytest.approx(errg, rel=1e-6, abs=1e-9)
 
 
+@settings(max_examples=100, deadline=None)
+@given(n=st.sampled_from([2, 3]), m=st.sampled_from([2, 3, 4]), tracking=st.booleans(),
+       ff=st.booleans(), pinned=st.booleans(), x=st.lists(f, min_size=3, max_size=3),
+       w=st.lists(f, min_size=4, max_size=4),
+       nb=st.lists(st.lists(f, min_size=8, max_size=8), min_size=0, max_size=4),
+       k=st.floats(0.3, 3), kc=st.floats(0.0, 5.0))
+def test_fused_rates_equal_the_models_rates(n, m, tracking, ff, pinned, x, w, nb, k, kc):
+    """The telemetry's derivative without a Field: Dynamics.rates with the same coordination."""
+    g = G3 if n == 3 else Star(1.5, 0.2, 3.0)
+    fcurve = None if tracking else (Circle(4.0) if n == 3 else Sine(2.0, 30.0))
+    kcs = (kc, 0.5 * kc, 1.5 * kc, 0.2)[:m]
+    dyn = Dynamics(n, SingleIntegrator(), (fcurve, g, *EXTRA[n])[:m], (k,) * n, kcs,
+                   (1.3, -0.7, 2.1, 0.4)[:m], target_feed_forward=ff and tracking)
+    ref = (0.4, -1.1, 0.3, 2.0)[:m]
+    y = (*x[:n], 0.25, *w[:m])
+    target = ((0.3, -0.2, 0.1)[:n], (0.05, 0.02, -0.01)[:n]) if tracking else None
+    leader = (lambda tt: 0.7 + 1.3 * tt) if pinned else None
+    fused = ScalarSplitStep(dyn, ref, 1e-6, 1e-2, leader_gain=1.7 if pinned else 0.0)
+    S = tuple(sum(v[2 * q] - v[2 * q + 1] for v in nb) for q in range(m))
+    fused.neighbours = lambda tt: (len(nb), S)
+    fused.target = (lambda tt: target) if tracking else None
+    fused.leader = leader
+    c = tuple(coordination(y[n + 1 + q], ref[q], [(v[2 * q], v[2 * q + 1]) for v in nb], kcs[q],
+                           leader=leader(2.0) if (pinned and q == 0) else None, kc_leader=1.7)
+              for q in range(m))
+    expected = dyn.rates(y, c, target, SCALAR)[0]
+    got = fused.rates(2.0, y)
+    assert len(got) == len(expected) == n + 1 + m
+    assert np.allclose(got, expected, rtol=1e-12, atol=1e-12 * (1 + max(map(abs, expected))))
+
+
 def test_the_references_must_match_the_behaviours():
     dyn = Dynamics(2, SingleIntegrator(), (Circle(1.0), Circle(2.0), Circle(3.0)), (1.0, 1.0),
                    (1.0,) * 3, (0.0,) * 3)

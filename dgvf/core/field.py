@@ -117,6 +117,17 @@ def coordination(w_i: float, ref_i: float, neighbours: list[tuple[float, float]]
     return c
 
 
+def coordination_sum(w_i: float, ref_i: float, d: int, S: float, kc: float,
+                     leader: float | None = None, kc_leader: float = 0.0) -> float:
+    """:func:`coordination` from d neighbours and their sum S = sum_j (w_j - w*_j):
+    -kc (d (w_i - w*_i) - S), the same up to rounding and cheaper (no list of pairs); the robot
+    process's form (dgvf.core.scalar_step inlines it)."""
+    c = -kc * (d * (w_i - ref_i) - S)
+    if leader is not None:
+        c = c + leader_coordination(w_i, ref_i, leader, kc_leader)
+    return c
+
+
 def leader_coordination(w, ref, leader, kc_leader):
     """-kc_L (w1_i - w1*_i - w1_L): the directed edge from a pinned target (floats or arrays)."""
     return -kc_leader * ((w - ref) - leader)

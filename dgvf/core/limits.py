@@ -49,7 +49,10 @@ class Limits:
 
     def inside(self, p, margin: float = 0.0) -> bool:
         lo, hi = self.workspace
-        return all(a - margin <= c <= b + margin for c, a, b in zip(p, lo, hi, strict=True))
+        for c, a, b in zip(p, lo, hi, strict=True):  # noqa: SIM110 (a loop is 1.5x faster than all())
+            if not a - margin <= c <= b + margin:
+                return False
+        return True
 
     @property
     def diagonal(self) -> float:

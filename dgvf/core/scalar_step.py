@@ -23,6 +23,8 @@ from dgvf.core.integrate import GAMMA
 from dgvf.core.models import Dynamics
 from dgvf.core.spd import spd_solver
 
+_ZERO3 = (0.0, 0.0, 0.0)  # the target's curve derivative: its position is given
+
 
 class ScalarSplitStep:
     """``step(t, y, h) -> (y+, est, y_mid, err)`` for Stepper, with ``err`` already scaled.
@@ -79,8 +81,53 @@ class ScalarSplitStep:
         d, *S = self.neighbours(t)
         return d, (S[0] if len(S) == 1 else S)
 
+    def rates(self, t: float, y: tuple) -> tuple:
+        """The full state derivative (x', theta' = 0, w_1', ..., w_m') at (t, y): Dynamics.rates
+        with the coordination from the neighbours' sums (dgvf.core.field.coordination_sum), for
+        the robot's telemetry and an external robot's command (tests/test_scalar_step.py)."""
+        dyn, n, m = self.dyn, self.n, self.m
+        curves, speeds, k, kc, ref = dyn.curves, dyn.speeds, dyn.k, dyn.kc, self.ref
+        v_ff = None
+        pos, der = [], []
+        for q in range(m):
+            if curves[q] is None:  # f_1 is the target's estimate
+                p_hat, v_hat = self.target(t)
+                v_ff = v_hat if dyn.target_feed_forward else None
+                pos.append(p_hat)
+                der.append(_ZERO3)
+            else:
+                p, dp, _ = curves[q].jet(y[n + 1 + q], _SCALAR)
+                pos.append(p)
+                der.append(dp)
+        kphi, dx = [], []
+        for j in range(n):  # phi = ((x - f_1) - f_2) - ..., chi_x = (s_1 f_1' + s_2 f_2' + ...) - K phi
+            p = y[j]
+            v = speeds[0] * der[0][j]
+            for q in range(m):
+                p = p - pos[q][j]
+                if q:
+                    v = v + speeds[q] * der[q][j]
+            kp = k[j] * p
+            kphi.append(kp)
+            dx.append(v - kp if v_ff is None else v - kp + v_ff[j])
+        d, S = self._sums(t)
+        w_leader = self.leader(t) if self.leader is not None else None
+        dw = []
+        for q in range(m):
+            chi = 0.0
+            for j in range(n):
+                chi = chi + kphi[j] * der[q][j]
+            w = y[n + 1 + q]
+            c = -kc[q] * (d * (w - ref[q]) - S[q])
+            if q == 0 and w_leader is not None:
+                c = c - self.leader_gain * ((w - ref[0]) - w_leader)
+            dw.append(speeds[q] + chi + c)
+        return (*dx, 0.0, *dw)
+
     def _step2(self, t: float, y: tuple, h: float):
-        """m = 2 with named scalars: the same arithmetic as _step_m, 2x faster on cheap curves."""
+        """m = 2 with named scalars: the same arithmetic as _step_m, in the same order (the
+        golden tests compare bits), with one loop over the n axes per stage instead of a
+        comprehension per quantity (a robot process runs this every tick)."""
         dyn, n = self.dyn, self.n
         s1, s2 = dyn.speeds
         k = dyn.k
@@ -97,95 +144,110 @@ class ScalarSplitStep:
         d, (S1, S2) = self._sums(tm)
         w_leader = self.leader(tm) if self.leader is not None else None
         kcL = self.leader_gain
+        r = range(n)
 
         # transport(h/2): w += w*' h/2, x += f(w1') - f(w1) + g(w2') - g(w2) (+ v h/2)
-        x = list(y[:n])
         w1, w2 = y[n + 1], y[n + 2]
         w1a, w2a = w1 + s1 * half, w2 + s2 * half
         g0 = self._pos(1, w2)
         ga, dga, _ = g.jet(w2a, _SCALAR)
         self._cache[1] = (w2a, ga)
+        x = list(y[:n])
         if tracking:
-            fa = p_hat
-            dfa = (0.0, 0.0, 0.0)
-            for j in range(n):
+            fa, dfa = p_hat, _ZERO3
+            for j in r:
                 x[j] += ga[j] - g0[j] + (v[j] * half if v is not None else 0.0)
         else:
             f0 = self._pos(0, w1)
             fa, dfa, _ = f.jet(w1a, _SCALAR)
             self._cache[0] = (w1a, fa)
-            for j in range(n):
+            for j in r:
                 x[j] += fa[j] - f0[j] + ga[j] - g0[j]
 
-        # relaxation at the midpoint state: F = (-K phi, sum k phi f' + c1, sum k phi g' + c2)
+        # relaxation at the midpoint state: F = (-K phi, sum k phi f' + c1, sum k phi g' + c2),
+        # and W's closed-form solve (I - a W)^-1: per axis a k_j, 1 + a k_j and a kt_j f'_j, g'_j
+        # with kt_j = k_j / (1 + a k_j), and the 2 x 2 system s for the w corrections
         a = GAMMA * h
-        phi = [x[j] - fa[j] - ga[j] for j in range(n)]
-        kphi = [k[j] * phi[j] for j in range(n)]
-        r1 = r2 = 0.0
+        kphi, ak, den, af, ag = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
+        phi2 = r1 = r2 = s12 = 0.0
         s11 = 1.0 + a * kc1 * d
         s22 = 1.0 + a * kc2 * d
-        s12 = 0.0
         if w_leader is not None:
             s11 += a * kcL
-        kt = [k[j] / (1.0 + a * k[j]) for j in range(n)]
-        for j in range(n):
-            r1 += kphi[j] * dfa[j]
-            r2 += kphi[j] * dga[j]
-            s11 += a * kt[j] * dfa[j] * dfa[j]
-            s22 += a * kt[j] * dga[j] * dga[j]
-            s12 += a * kt[j] * dfa[j] * dga[j]
+        for j in r:
+            p = x[j] - fa[j] - ga[j]
+            phi2 += p * p
+            kp = kphi[j] = k[j] * p
+            akj = ak[j] = a * k[j]
+            dj = den[j] = 1.0 + akj
+            akt = a * (k[j] / dj)
+            afj = af[j] = akt * dfa[j]
+            agj = ag[j] = akt * dga[j]
+            r1 += kp * dfa[j]
+            r2 += kp * dga[j]
+            s11 += afj * dfa[j]
+            s22 += agj * dga[j]
+            s12 += afj * dga[j]
         r1 += -kc1 * (d * (w1a - ref1) - S1)
         r2 += -kc2 * (d * (w2a - ref2) - S2)
         if w_leader is not None:
             r1 += -kcL * ((w1a - ref1) - w_leader)
         det = s11 * s22 - s12 * s12
 
-        def solve(rx, rw1, rw2):
-            b1, b2 = rw1, rw2
-            for j in range(n):
-                b1 += a * kt[j] * dfa[j] * rx[j]
-                b2 += a * kt[j] * dga[j] * rx[j]
-            d1 = (s22 * b1 - s12 * b2) / det
-            d2 = (s11 * b2 - s12 * b1) / det
-            dx = [(rx[j] + a * k[j] * (dfa[j] * d1 + dga[j] * d2)) / (1.0 + a * k[j])
-                  for j in range(n)]
-            return dx, d1, d2
+        # stage 1: k1 = (I - a W)^-1 F, with F_x = -K phi
+        b1, b2 = r1, r2
+        for j in r:
+            b1 += af[j] * -kphi[j]
+            b2 += ag[j] * -kphi[j]
+        k1w1 = (s22 * b1 - s12 * b2) / det
+        k1w2 = (s11 * b2 - s12 * b1) / det
+        k1x, x1 = [0.0] * n, [0.0] * n
+        for j in r:
+            kx = k1x[j] = (-kphi[j] + ak[j] * (dfa[j] * k1w1 + dga[j] * k1w2)) / den[j]
+            x1[j] = x[j] + h * kx
 
-        k1x, k1w1, k1w2 = solve([-q for q in kphi], r1, r2)
-        # stage 2 at y + h k1
-        x1 = [x[j] + h * k1x[j] for j in range(n)]
+        # stage 2 at y + h k1: k2 = (I - a W)^-1 (F(y + h k1) - 2 k1)
         w11, w21 = w1a + h * k1w1, w2a + h * k1w2
         g1, dg1, _ = g.jet(w21, _SCALAR)
         if tracking:
-            f1, df1 = p_hat, (0.0, 0.0, 0.0)
+            f1, df1 = p_hat, _ZERO3
         else:
             f1, df1, _ = f.jet(w11, _SCALAR)
         q1 = q2 = 0.0
-        rx2 = []
-        for j in range(n):
+        rx2 = [0.0] * n
+        for j in r:
             kp = k[j] * (x1[j] - f1[j] - g1[j])
             q1 += kp * df1[j]
             q2 += kp * dg1[j]
-            rx2.append(-kp - 2.0 * k1x[j])
+            rx2[j] = -kp - 2.0 * k1x[j]
         c1 = -kc1 * (d * (w11 - ref1) - S1)
         if w_leader is not None:
             c1 = c1 - kcL * ((w11 - ref1) - w_leader)
         q1 += c1 - 2.0 * k1w1
         q2 += -kc2 * (d * (w21 - ref2) - S2) - 2.0 * k1w2
-        k2x, k2w1, k2w2 = solve(rx2, q1, q2)
+        b1, b2 = q1, q2
+        for j in r:
+            b1 += af[j] * rx2[j]
+            b2 += ag[j] * rx2[j]
+        k2w1 = (s22 * b1 - s12 * b2) / det
+        k2w2 = (s11 * b2 - s12 * b1) / det
 
-        xb = [x[j] + 1.5 * h * k1x[j] + 0.5 * h * k2x[j] for j in range(n)]
-        w1b = w1a + 1.5 * h * k1w1 + 0.5 * h * k2w1
-        w2b = w2a + 1.5 * h * k1w2 + 0.5 * h * k2w2
-        est_x = [half * (k1x[j] + k2x[j]) for j in range(n)]
+        # y+ = y + 3/2 h k1 + 1/2 h k2, the estimate h/2 (k1 + k2) and its norm
+        # (Dynamics.step_error) at the midpoint state
+        h15 = 1.5 * h
+        w1b = w1a + h15 * k1w1 + half * k2w1
+        w2b = w2a + h15 * k1w2 + half * k2w2
         e1, e2 = half * (k1w1 + k2w1), half * (k1w2 + k2w2)
-
-        # error norm (Dynamics.step_error) at the midpoint state
         err2 = e1 * e1 + e2 * e2
-        for j in range(n):
-            e_phi = est_x[j] - dfa[j] * e1 - dga[j] * e2
-            err2 = max(err2, e_phi * e_phi)
-        err = math.sqrt(err2) / (self.atol + self.rtol * math.sqrt(sum(p * p for p in phi)))
+        xb, est_x = [0.0] * n, [0.0] * n
+        for j in r:
+            k2x = (rx2[j] + ak[j] * (dfa[j] * k2w1 + dga[j] * k2w2)) / den[j]
+            xb[j] = x[j] + h15 * k1x[j] + half * k2x
+            ex = est_x[j] = half * (k1x[j] + k2x)
+            e_phi = ex - dfa[j] * e1 - dga[j] * e2
+            if e_phi * e_phi > err2:
+                err2 = e_phi * e_phi
+        err = math.sqrt(err2) / (self.atol + self.rtol * math.sqrt(phi2))
 
         # transport(h/2) from the relaxed state
         w1c, w2c = w1b + s1 * half, w2b + s2 * half
@@ -193,13 +255,13 @@ class ScalarSplitStep:
         gc = g.jet(w2c, _SCALAR)[0]
         self._cache[1] = (w2c, gc)
         if tracking:
-            for j in range(n):
+            for j in r:
                 xb[j] += gc[j] - gb[j] + (v[j] * half if v is not None else 0.0)
         else:
             fb = f.jet(w1b, _SCALAR)[0]
             fc = f.jet(w1c, _SCALAR)[0]
             self._cache[0] = (w1c, fc)
-            for j in range(n):
+            for j in r:
                 xb[j] += fc[j] - fb[j] + gc[j] - gb[j]
         theta = y[n]
         return (*xb, theta, w1c, w2c), (*est_x, 0.0, e1, e2), (*x, theta, w1a, w2a), err

@@ -72,22 +72,27 @@ class CoordAdmission:
         lim = self.limits
         if (late := _untimely(msg, t_now, wall_now, self.lead, lim.clock_skew)) is not None:
             return late
-        # the bounds of the first len(ref) coordinates: a pinned target's leader has w1 only
-        for w, s, r, bound in zip(msg.w, self.speeds, self.ref, lim.w_deviation[:len(self.ref)], strict=True):
-            if abs(w - s * msg.t_sim - r) > bound:
+        # the bounds of the first len(ref) coordinates (a pinned target's leader has w1 only); the
+        # validator checked that the message has as many. Indexing, not zip: this runs per message
+        t_sim, speeds, bounds = msg.t_sim, self.speeds, lim.w_deviation
+        w = msg.w
+        for k, r in enumerate(self.ref):
+            if abs(w[k] - speeds[k] * t_sim - r) > bounds[k]:
                 return "out of range"
         last = self.seen.get(msg.inc)
         if last is not None:
             seq, t, w_last = last
             if msg.seq <= seq:
                 return "replayed"
-            dt = msg.t_sim - t
+            dt = t_sim - t
             if dt < 0:
                 return "replayed"  # a newer number with an older time: not from a real sender
             if _too_many(msg.seq, seq, dt, self.period):
                 return "unreachable"
-            for w, w0, s, rate in zip(msg.w, w_last, self.speeds, lim.w_rate[:len(self.ref)], strict=True):
-                if abs(w - w0 - s * dt) > rate * dt + 1e-9 * (1.0 + abs(w)):
+            rates = lim.w_rate
+            for k in range(len(self.ref)):
+                wk = w[k]
+                if abs(wk - w_last[k] - speeds[k] * dt) > rates[k] * dt + 1e-9 * (1.0 + abs(wk)):
                     return "unreachable"
         return None
 

@@ -360,7 +360,7 @@ def encode(msg) -> bytes:
 
 
 def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))
 
 
 _U32 = 1 << 32
