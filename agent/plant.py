@@ -62,7 +62,7 @@ class ClosedLoop:
         self.h0 = min(1e-3, ig.max_step)
         self.fused = None
         if implicit and dyn.model.v_max == math.inf:
-            # The fused scalar split step: the same arithmetic, ~4x faster (dgvf/core/scalar_step.py).
+            # The fused scalar split step: the same arithmetic, faster (dgvf/core/scalar_step.py).
             fused = ScalarSplitStep(dyn, self.ref, ig.atol, ig.rtol, leader_gain=self.kc_leader)
             fused.neighbours = table.sums_at
             fused.target = self._target

@@ -105,7 +105,7 @@ class SafetyFilter:
     gamma: float = 2.0         # 1/s, how fast a robot may approach the boundary
     lookahead: float = 0.0     # m, unicycles: filter the point this far ahead
     sensing_range: float = math.inf  # m, R: the robots beyond it are not seen
-    passes: int = 30           # Hildreth passes at most
+    passes: int = 100          # Hildreth passes at most (nearly parallel rows converge slowly: 30 left 1e-5)
     sidestep: float = 0.2      # fraction of the nominal speed used to break a deadlock
     stop_horizon: float = 0.0  # s, a pair shares from its motion only with room to stop within it
 

@@ -5,8 +5,11 @@ composed by dgvf.core.integrate.split_step, written out without tuples, generato
 over the state, and reusing curve evaluations between the transport and the relaxation.
 bench/agents.py showed the need (the generic step took ~0.1 ms of a ~0.4 ms tick budget);
 tests/test_scalar_step.py proves the two agree to rounding on random states, for m = 2, 3, 4.
-m = 2 is written out with named scalars (the paper's two behaviours): with loops over the
-behaviours a step on paper-formation's cheap curves took 46 us instead of 21 us.
+m = 2 is written out with named scalars (the paper's two behaviours) and one loop over the axes
+per stage: with loops over the behaviours a step on paper-formation's cheap curves took 46 us
+instead of 21 us, and with a list comprehension per quantity a step on ring-fleet's took 33 us
+instead of 22 (docs/performance.md, "A leaner tick"). ``rates`` gives the full derivative at a
+state without building a Field, for telemetry.
 
 The neighbours enter through c_k(w) = -kc_k (d (w_k - w*_k,i) - S_k), with d the number of
 neighbours in the sum and S_k = sum_j (w_k,j(t) - w*_k,j) their predicted values at the step's
