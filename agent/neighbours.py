@@ -105,9 +105,6 @@ class Link:
         while self._pending and self._pending[0][0] <= now:
             self._use(heapq.heappop(self._pending)[2], now)
 
-    def fresh(self, t_sim: float, timeout: float) -> bool:
-        return self.value is not None and t_sim - self.value.t_sim <= timeout
-
     def _impairments(self):
         if self.impairment is not None:
             yield self.impairment
@@ -134,7 +131,7 @@ class NeighbourTable:
     def release(self, now: float, t_sim: float) -> None:
         """Apply messages due by wall time ``now``; choose the neighbours in the sum at ``t_sim``."""
         active, timeout, period = [], self.timeout, self.period
-        for link in self.links.values():  # every tick: Link.release and Link.fresh, inlined
+        for link in self.links.values():  # every tick: only links with messages held release
             if link._pending:
                 link.release(now)
             v = link.value

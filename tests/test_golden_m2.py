@@ -63,7 +63,7 @@ def compare_summaries(ours: dict, recorded: dict, what: str):
         elif isinstance(value, float) or (isinstance(value, list) and value
                                           and isinstance(value[0], float)):
             assert_same(ours[key], value, f"{what}.{key}")
-        elif SAME_MACHINE or key not in ("steps", "rejected", "converged_at"):
+        else:  # runs are compared only where recorded (require_recording): counts too
             assert ours[key] == value, f"{what}.{key}: {ours[key]!r} != {value!r}"
 
 

@@ -7,9 +7,9 @@ bench/agents.py showed the need (the generic step took ~0.1 ms of a ~0.4 ms tick
 tests/test_scalar_step.py proves the two agree to rounding on random states, for m = 2, 3, 4.
 m = 2 is written out with named scalars (the paper's two behaviours) and one loop over the axes
 per stage: with loops over the behaviours a step on paper-formation's cheap curves took 46 us
-instead of 21 us, and with a list comprehension per quantity a step on ring-fleet's took 33 us
-instead of 22 (docs/performance.md, "A leaner tick"). ``rates`` gives the full derivative at a
-state without building a Field, for telemetry.
+instead of 21 us, and a list comprehension per quantity cost a quarter of an agent's tick
+(docs/performance.md, "A leaner tick"). ``rates`` gives the full derivative at a state without
+building a Field, for telemetry.
 
 The neighbours enter through c_k(w) = -kc_k (d (w_k - w*_k,i) - S_k), with d the number of
 neighbours in the sum and S_k = sum_j (w_k,j(t) - w*_k,j) their predicted values at the step's
@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 
 from dgvf.core.backend import SCALAR as _SCALAR
+from dgvf.core.field import coordination_sum
 from dgvf.core.integrate import GAMMA
 from dgvf.core.models import Dynamics
 from dgvf.core.spd import spd_solver
@@ -120,10 +121,8 @@ class ScalarSplitStep:
             chi = 0.0
             for j in range(n):
                 chi = chi + kphi[j] * der[q][j]
-            w = y[n + 1 + q]
-            c = -kc[q] * (d * (w - ref[q]) - S[q])
-            if q == 0 and w_leader is not None:
-                c = c - self.leader_gain * ((w - ref[0]) - w_leader)
+            c = coordination_sum(y[n + 1 + q], ref[q], d, S[q], kc[q],
+                                 w_leader if q == 0 else None, self.leader_gain)
             dw.append(speeds[q] + chi + c)
         return (*dx, 0.0, *dw)
 
