@@ -3,7 +3,7 @@
 The loop ticks at the scenario's rate on a grid shared by every process (tick k at wall time
 epoch + k T / time_scale, simulated time k T; with network.stagger robot i of N runs it i/N of a
 period later): no drift; late ticks are counted, and periods missed entirely are skipped and
-integrated over. At each tick the agent
+integrated over (still reporting the last telemetry tick among them). At each tick the agent
 
 1. receives: takes what arrived from each neighbour (and the target, if it tracks it), checks
    each message's form (dgvf.runtime.protocol) and values (dgvf.runtime.admission), passes the
@@ -60,6 +60,7 @@ class Outbox(NamedTuple):
 
     coord: bytes | None        # agent/<i>/coord: w
     state: bytes | None        # agent/<i>/state: telemetry
+    skipped_state: bytes | None  # agent/<i>/state: that of a telemetry tick skipped over, sent first
     stats: bytes | None        # agent/<i>/stats: counters
     command: bytes | None      # the robot's command (external plant)
 
@@ -353,15 +354,15 @@ class Agent:
             self.joined = self.loop.join(t) or t >= self.join_deadline
             if self.joined:
                 log(self.i, f"joined at t = {t:.2f} s from {self.table.active} neighbours")
-        coord = state = stats = None
+        coord = state = skipped_state = stats = None
         robot = self.robot
         if robot is not None and robot.fresh(t):  # the measured pose, predicted to t, replaces the integrated one
             self.loop.measure(*robot.predicted(t))
         ready = self.joined and (self.estimator is None or self.estimator.ready) and (
             robot is None or robot.pose is not None)
         if ready:
-            if robot is None and self.t_state < t - 1e-12:     # catch up over skipped ticks
-                self.loop.advance(self.t_state, t)
+            if robot is None and self.t_state < t - 1e-12:     # ticks were skipped
+                skipped_state = self.catch_up(k, t)
             if self.trigger is None or self.trigger.due(t, self.loop.y[self.n + 1:], self.table.speeds):
                 coord = self.coord_payload(t)
                 self.sent += 1
@@ -385,7 +386,22 @@ class Agent:
         self.t_state = t + self.period        # a robot waiting to start stays where it is
         if self.state_file is not None:
             self.state_file.write(self.epoch, self.t_state, self.loop.y)
-        return Outbox(coord, state, stats, command)
+        return Outbox(coord, state, skipped_state, stats, command)
+
+    def catch_up(self, k: int, t: float) -> bytes | None:
+        """Integrate over the ticks skipped before tick k. Returns the state at the last telemetry
+        tick among them, if any: the monitor's sample at a tick waits for every robot, and at the
+        end of a run that sample decides whether the run completed."""
+        k_tel = (k - 1) // self.telemetry_every * self.telemetry_every
+        t_tel = k_tel * self.period
+        skipped_state = None
+        if t_tel >= self.t_state - 1e-12:
+            if t_tel > self.t_state + 1e-12:
+                self.loop.advance(self.t_state, t_tel)
+            skipped_state = self.state_payload(k_tel, t_tel)
+            self.t_state = t_tel
+        self.loop.advance(self.t_state, t)
+        return skipped_state
 
     def run(self, epoch: float, stop: Stop, config: protocol.FleetConfig | None = None) -> None:
         period_wall, net = self.period_wall, self.s.spec.network
@@ -415,6 +431,8 @@ class Agent:
             out = self.tick(k, t, now)
             if out.coord is not None:
                 self.pub.put(out.coord)
+            if out.skipped_state is not None:
+                self.pub_state.put(out.skipped_state)
             if out.state is not None:
                 self.pub_state.put(out.state)
             if out.stats is not None:
