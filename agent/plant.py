@@ -25,6 +25,7 @@ from dgvf.core.field import coordination_sum
 from dgvf.core.integrate import Stepper, make_stepper
 from dgvf.core.limits import Limits
 from dgvf.core.scalar_step import ScalarSplitStep
+from dgvf.core.scalar_unicycle import ScalarUnicycleRates
 from dgvf.core.scenario.build import Scenario
 
 
@@ -60,21 +61,31 @@ class ClosedLoop:
         ig = scenario.spec.integration
         implicit = dyn.model.exact_transport
         self.h0 = min(1e-3, ig.max_step)
-        self.fused = None
+        self.fused_rates = None  # (t, y) -> the full derivative, where a fused form exists
+        fused = None
         if implicit and dyn.model.v_max == math.inf:
             # The fused scalar split step: the same arithmetic, faster (dgvf/core/scalar_step.py).
             fused = ScalarSplitStep(dyn, self.ref, ig.atol, ig.rtol, leader_gain=self.kc_leader)
+            self.fused_rates = fused.rates
+            self.stepper = Stepper(fused, lambda y, est, err: err, order=1, h=self.h0, h_max=ig.max_step)
+        elif not implicit:
+            # A unicycle: Dormand-Prince on the fused derivative (dgvf/core/scalar_unicycle.py).
+            fused = ScalarUnicycleRates(dyn, self.ref, leader_gain=self.kc_leader)
+            self.fused_rates = lambda t, y: fused(t, y)[0]
+            self.stepper = make_stepper(
+                False, None, fused, None,
+                lambda y, est, fld: dyn.step_error(y, est, fld, ig.atol, ig.rtol, SCALAR),
+                h=self.h0, h_max=ig.max_step)
+        if fused is not None:
             fused.neighbours = table.sums_at
             fused.target = self._target
             fused.leader = self._leader if leader is not None else None
-            self.fused = fused
-            self.stepper = Stepper(fused, lambda y, est, err: err, order=1, h=self.h0, h_max=ig.max_step)
             return
-        rates = dyn.relaxation_rates if implicit else dyn.rates
+        # single integrators with a speed limit: the generic split step
         self.stepper = make_stepper(
-            implicit,
+            True,
             lambda t, y, dt: dyn.transport(y, dt, self._target(t), SCALAR),
-            lambda t, y: rates(y, self.coordination(t, y), self._target(t), SCALAR),
+            lambda t, y: dyn.relaxation_rates(y, self.coordination(t, y), self._target(t), SCALAR),
             lambda y, fld, a: dyn.solver(fld, self.table.active, a, SCALAR,
                                          leader_gain=self.kc_leader if self._heard_leader else None),
             lambda y, est, fld: dyn.step_error(y, est, fld, ig.atol, ig.rtol, SCALAR),
@@ -132,8 +143,8 @@ class ClosedLoop:
 
     def _rates(self, t: float) -> tuple | None:
         try:
-            if self.fused is not None:  # the same derivative without building a Field
-                F = self.fused.rates(t, self.y)
+            if self.fused_rates is not None:  # the same derivative without building a Field
+                F = self.fused_rates(t, self.y)
             else:
                 F = self.dyn.rates(self.y, self.coordination(t, self.y), self._target(t), SCALAR)[0]
         except (ArithmeticError, ValueError):

@@ -11,25 +11,31 @@ Pure Python: every robot process runs one.
 from __future__ import annotations
 
 from collections import deque
+from operator import mul
 
 
-def _solve(a: list[list[float]], b: list[float]) -> list[float] | None:
-    """Gaussian elimination with partial pivoting for a small system; None if singular."""
-    m = len(b)
-    a = [[*row, bi] for row, bi in zip(a, b, strict=True)]
+def _solve(a: list[list[float]], bs: list[list[float]]) -> list[list[float]] | None:
+    """Gaussian elimination with partial pivoting for a small system, for each right-hand side
+    in ``bs`` (one elimination for all: the pivots depend on ``a`` only); None if singular."""
+    m, q = len(a), len(bs)
+    a = [[*row, *(b[i] for b in bs)] for i, row in enumerate(a)]
     for c in range(m):
         p = max(range(c, m), key=lambda r: abs(a[r][c]))
         if abs(a[p][c]) < 1e-300:
             return None
         a[c], a[p] = a[p], a[c]
+        pivot = a[c]
         for r in range(c + 1, m):
-            f = a[r][c] / a[c][c]
-            for j in range(c, m + 1):
-                a[r][j] -= f * a[c][j]
-    x = [0.0] * m
-    for r in range(m - 1, -1, -1):
-        x[r] = (a[r][m] - sum(a[r][j] * x[j] for j in range(r + 1, m))) / a[r][r]
-    return x
+            row = a[r]
+            f = row[c] / pivot[c]
+            a[r] = row[:c] + [x - f * y for x, y in zip(row[c:], pivot[c:], strict=True)]
+    xs = []
+    for col in range(m, m + q):
+        x = [0.0] * m
+        for r in range(m - 1, -1, -1):
+            x[r] = (a[r][col] - sum(a[r][j] * x[j] for j in range(r + 1, m))) / a[r][r]
+        xs.append(x)
+    return xs
 
 
 class TargetEstimator:
@@ -65,20 +71,21 @@ class TargetEstimator:
             if order == 0:
                 self._fit = (t_last, p_last, (0.0,) * self.n)
                 return self._fit
-            m = order + 1
+            # the normal equations from columns of powers (a robot process refits at every
+            # target sample): ata[r][c] = sum tau^r tau^c, atb[r] = sum tau^r p, by C-level map
+            m, n = order + 1, self.n
             taus = [t - t_last for t, _ in self.samples]
-            powers = [[tau**j for j in range(m)] for tau in taus]
-            ata = [[sum(pw[r] * pw[c] for pw in powers) for c in range(m)] for r in range(m)]
-            pos, vel = [], []
-            for axis in range(self.n):
-                atb = [sum(pw[r] * p[axis] for pw, (_, p) in zip(powers, self.samples, strict=True)) for r in range(m)]
-                coef = _solve(ata, atb)
-                if coef is None:
-                    pos.append(p_last[axis])
-                    vel.append(0.0)
-                else:
-                    pos.append(coef[0])
-                    vel.append(coef[1])
+            cols = [[1.0] * len(taus), taus, [tau**2 for tau in taus]][:m]
+            ata = [[0.0] * m for _ in range(m)]
+            for r in range(m):
+                for c in range(r, m):
+                    ata[r][c] = ata[c][r] = sum(map(mul, cols[r], cols[c]))
+            coords = list(zip(*(p for _, p in self.samples), strict=True))
+            coefs = _solve(ata, [[sum(map(mul, col, coords[axis])) for col in cols] for axis in range(n)])
+            if coefs is None:
+                pos, vel = p_last, (0.0,) * n
+            else:
+                pos, vel = [c[0] for c in coefs], [c[1] for c in coefs]
             self._fit = (t_last, tuple(pos), tuple(vel))
         return self._fit
 

@@ -79,21 +79,30 @@ def dopri_step(t: float, y: tuple, h: float, rates: Callable, first: tuple | Non
 
 
 def _dopri(t: float, y: tuple, h: float, rates: Callable, first: tuple | None):
-    """dopri_step, and also rates(t + h, y+) as (F, aux): the next step's first stage."""
-    ks = []
-    aux0 = None
-    for c, row in zip(_DP_C, _DP_A, strict=True):
-        yi = y
-        if row:
-            yi = tuple(yj + h * sum(a * k[j] for a, k in zip(row, ks, strict=True)) for j, yj in enumerate(y))
-        F, aux = first if first is not None and not row else rates(t + c * h, yi)
-        if aux0 is None:
-            aux0 = aux
-        ks.append(F)
-    y_new = tuple(yj + h * sum(b * k[j] for b, k in zip(_DP_B, ks, strict=True) if b) for j, yj in enumerate(y))
+    """dopri_step, and also rates(t + h, y+) as (F, aux): the next step's first stage.
+
+    The tableau written out stage by stage, each stage's sum left to right (what sum() over the
+    table's rows computed, zero weights skipped): the same bits, without a generator per
+    component (a unicycle agent takes this step every tick)."""
+    (a21,), (a31, a32), (a41, a42, a43), (a51, a52, a53, a54), (a61, a62, a63, a64, a65) = _DP_A[1:]
+    b1, _, b3, b4, b5, b6 = _DP_B
+    e1, _, e3, e4, e5, e6, e7 = _DP_E
+    _, c2, c3, c4, c5, c6 = _DP_C
+    k1, aux0 = first if first is not None else rates(t, y)
+    k2 = rates(t + c2 * h, tuple(yj + h * (a21 * p) for yj, p in zip(y, k1, strict=True)))[0]
+    k3 = rates(t + c3 * h, tuple(yj + h * (a31 * p + a32 * q)
+                                 for yj, p, q in zip(y, k1, k2, strict=True)))[0]
+    k4 = rates(t + c4 * h, tuple(yj + h * (a41 * p + a42 * q + a43 * r)
+                                 for yj, p, q, r in zip(y, k1, k2, k3, strict=True)))[0]
+    k5 = rates(t + c5 * h, tuple(yj + h * (a51 * p + a52 * q + a53 * r + a54 * s)
+                                 for yj, p, q, r, s in zip(y, k1, k2, k3, k4, strict=True)))[0]
+    k6 = rates(t + c6 * h, tuple(yj + h * (a61 * p + a62 * q + a63 * r + a64 * s + a65 * u)
+                                 for yj, p, q, r, s, u in zip(y, k1, k2, k3, k4, k5, strict=True)))[0]
+    y_new = tuple(yj + h * (b1 * p + b3 * r + b4 * s + b5 * u + b6 * v)
+                  for yj, p, r, s, u, v in zip(y, k1, k3, k4, k5, k6, strict=True))
     last = rates(t + h, y_new)
-    ks.append(last[0])
-    est = tuple(h * sum(e * k[j] for e, k in zip(_DP_E, ks, strict=True) if e) for j in range(len(y)))
+    est = tuple(h * (e1 * p + e3 * r + e4 * s + e5 * u + e6 * v + e7 * w)
+                for p, r, s, u, v, w in zip(k1, k3, k4, k5, k6, last[0], strict=True))
     return y_new, est, y, aux0, last
 
 
