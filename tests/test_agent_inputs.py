@@ -19,7 +19,9 @@ from dgvf.core.safety import horizon
 from dgvf.core.scenario.build import load
 from dgvf.runtime import protocol as P
 
-EXAMPLES = int(os.environ.get("DGVF_AGENT_FUZZ_EXAMPLES", "60"))
+#: sequences per scenario: hypothesis draws a few hundred values for each, about 5 s apiece on
+#: these machines (bench/fuzz.py runs more)
+EXAMPLES = int(os.environ.get("DGVF_AGENT_FUZZ_EXAMPLES", "15"))
 WALL0 = 1.7e9
 
 anything = st.floats(allow_nan=True, allow_infinity=True)

@@ -5,7 +5,7 @@ reference run of the same scenario at every recorded sample. The reference is th
 with Dormand-Prince at an absolute local error of 1e-8 and at most 10 ms steps (4 ms where the
 scenario's own max_step is smaller); `test_the_reference_is_converged` checks that tightening it
 again (1e-9, half the step) moves no robot by more than 1e-4 m, so the reference is converged to
-far better than the bound.
+far better than the bound (over the first 6 s, where the transient is).
 
 Duration: the first 20 s of each run. The metre-scale transient is over by then in every paper
 scenario (the largest deviations of the old defaults came at 0.3-3.3 s; converged_at is 5-21 s
@@ -25,6 +25,9 @@ from dgvf.core.sim import simulate
 
 PAPER = [name for name in builtin_names() if name.startswith("paper-")]
 DURATION = 20.0
+#: the convergence of the reference is checked over the transient, where the deviations are
+#: (0.3-3.3 s above): the tighter run is the costliest of the file
+CONVERGED_DURATION = 6.0
 BOUND = 1e-2     # m, at every sample, every robot
 #: the costly references (tens of seconds each) run with the slow tests
 SLOW = {"paper-enclosing", "paper-circumnavigation"}
@@ -37,8 +40,8 @@ def reference_overrides(name: str, atol: float, step: float) -> list[str]:
 
 
 @cache
-def positions(name: str, overrides: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
-    r = simulate(load(name, list(overrides)), DURATION, full_record=True)
+def positions(name: str, overrides: tuple[str, ...] = (), duration: float = DURATION) -> tuple[np.ndarray, np.ndarray]:
+    r = simulate(load(name, list(overrides)), duration, full_record=True)
     return r.times, r.positions      # (T,), (T, N, n)
 
 
@@ -70,7 +73,8 @@ def test_default_trajectory_is_within_1cm_of_the_reference_at_every_sample(name)
 @pytest.mark.slow
 @pytest.mark.parametrize("name", PAPER)
 def test_the_reference_is_converged(name):
-    _, ref = reference(name)
-    _, tighter = positions(name, tuple(reference_overrides(name, 1e-9, 0.005)))
-    worst, _, _ = deviation(ref, tighter)
+    ref_times, ref = reference(name)
+    times, tighter = positions(name, tuple(reference_overrides(name, 1e-9, 0.005)), CONVERGED_DURATION)
+    assert times[-1] == pytest.approx(CONVERGED_DURATION) and np.array_equal(times, ref_times[:len(times)])
+    worst, _, _ = deviation(ref[:len(times)], tighter)
     assert worst <= 1e-2 * BOUND, f"{name}: the reference moved by {worst:.3g} m"
