@@ -114,6 +114,6 @@ class ScalarUnicycleRates:
             omega = omega + (cx * rate[1] - cy * rate[0]) / (safe * safe)
         if model.omega_max < math.inf:
             omega = max(-model.omega_max, min(model.omega_max, omega))
-        d_all = tuple(tuple(dq[:n]) for dq in der)
-        fld = Field(tuple(phi), tuple(chi_x), tuple(chi_w), d_all, tuple(tuple(dq[:n]) for dq in der2))
+        fld = Field(tuple(phi), tuple(chi_x), tuple(chi_w), tuple(dq[:n] for dq in der),
+                    tuple(dq[:n] for dq in der2))
         return (*dx, omega, *dw), fld
