@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 from dgvf.core.backend import SCALAR as _SCALAR
-from dgvf.core.field import coordination_sum
+from dgvf.core.field import Field, coordination_sum
 from dgvf.core.integrate import GAMMA
 from dgvf.core.models import Dynamics
 from dgvf.core.spd import spd_solver
@@ -89,42 +89,11 @@ class ScalarSplitStep:
         """The full state derivative (x', theta' = 0, w_1', ..., w_m') at (t, y): Dynamics.rates
         with the coordination from the neighbours' sums (dgvf.core.field.coordination_sum), for
         the robot's telemetry and an external robot's command (tests/test_scalar_step.py)."""
-        dyn, n, m = self.dyn, self.n, self.m
-        curves, speeds, k, kc, ref = dyn.curves, dyn.speeds, dyn.k, dyn.kc, self.ref
-        v_ff = None
-        pos, der = [], []
-        for q in range(m):
-            if curves[q] is None:  # f_1 is the target's estimate
-                p_hat, v_hat = self.target(t)
-                v_ff = v_hat if dyn.target_feed_forward else None
-                pos.append(p_hat)
-                der.append(_ZERO3)
-            else:
-                p, dp, _ = curves[q].jet(y[n + 1 + q], _SCALAR)
-                pos.append(p)
-                der.append(dp)
-        kphi, dx = [], []
-        for j in range(n):  # phi = ((x - f_1) - f_2) - ..., chi_x = (s_1 f_1' + s_2 f_2' + ...) - K phi
-            p = y[j]
-            v = speeds[0] * der[0][j]
-            for q in range(m):
-                p = p - pos[q][j]
-                if q:
-                    v = v + speeds[q] * der[q][j]
-            kp = k[j] * p
-            kphi.append(kp)
-            dx.append(v - kp if v_ff is None else v - kp + v_ff[j])
+        target = self.target(t) if self.dyn.curves[0] is None else None
         d, S = self._sums(t)
         w_leader = self.leader(t) if self.leader is not None else None
-        dw = []
-        for q in range(m):
-            chi = 0.0
-            for j in range(n):
-                chi = chi + kphi[j] * der[q][j]
-            c = coordination_sum(y[n + 1 + q], ref[q], d, S[q], kc[q],
-                                 w_leader if q == 0 else None, self.leader_gain)
-            dw.append(speeds[q] + chi + c)
-        return (*dx, 0.0, *dw)
+        fld, dw, _ = scalar_field(self.dyn, self.ref, self.leader_gain, y, target, d, S, w_leader)
+        return (*fld.chi_x, 0.0, *dw)
 
     def _step2(self, t: float, y: tuple, h: float):
         """m = 2 with named scalars: the same arithmetic as _step_m, in the same order (the
@@ -417,3 +386,57 @@ def _add_shift(x: list, shift: list, v, half: float, tracking: bool) -> None:
     else:
         for j, s in enumerate(shift):
             x[j] += s
+
+
+def scalar_field(dyn: Dynamics, ref: tuple, leader_gain: float, y: tuple, target, d: int, S: tuple,
+                 w_leader: float | None) -> tuple[Field, list, tuple | None]:
+    """One robot's field at y on floats, and its w rates with the coordination from d neighbours
+    and their sums S (dgvf.core.field.coordination_sum): (Field, [w_1', ..., w_m'], v_ff).
+
+    guiding_field's arithmetic in its order, written out without a tuple per intermediate: the
+    robot processes' fused forms (``ScalarSplitStep.rates``, dgvf.core.scalar_unicycle) share it.
+    ``target`` is (p_hat, v_hat or None) when f_1 is the target, ``w_leader`` the pinned target's
+    parameter w1_L(t) when the robot hears it (gain ``leader_gain``).
+    """
+    n, m = dyn.n, dyn.m
+    curves, speeds, k, kc = dyn.curves, dyn.speeds, dyn.k, dyn.kc
+    v_ff = None
+    pos, der, der2 = [], [], []
+    for q in range(m):
+        if curves[q] is None:  # f_1 is the target's estimate
+            p_hat, v_hat = target
+            v_ff = v_hat if dyn.target_feed_forward else None
+            pos.append(p_hat)
+            der.append(_ZERO3)
+            der2.append(_ZERO3)
+        else:
+            p, dp, ddp = curves[q].jet(y[n + 1 + q], _SCALAR)
+            pos.append(p)
+            der.append(dp)
+            der2.append(ddp)
+    # phi = ((x - f_1) - f_2) - ..., chi_x = (s_1 f_1' + s_2 f_2' + ...) - K phi
+    phi, kphi, chi_x = [], [], []
+    for j in range(n):
+        p = y[j] - pos[0][j] - pos[1][j]
+        v = speeds[0] * der[0][j] + speeds[1] * der[1][j]
+        for q in range(2, m):
+            p = p - pos[q][j]
+            v = v + speeds[q] * der[q][j]
+        kp = k[j] * p
+        phi.append(p)
+        kphi.append(kp)
+        chi_x.append(v - kp if v_ff is None else v - kp + v_ff[j])
+    # w_k' = chi_wk + c_k, chi_wk = w_k*' + sum_j k_j phi_j f_k,j'
+    chi_w, dw = [], []
+    for q in range(m):
+        dq = der[q]
+        total = 0.0
+        for j in range(n):
+            total = total + kphi[j] * dq[j]
+        chi = speeds[q] + total
+        chi_w.append(chi)
+        dw.append(chi + coordination_sum(y[n + 1 + q], ref[q], d, S[q], kc[q],
+                                         w_leader if q == 0 else None, leader_gain))
+    fld = Field(tuple(phi), tuple(chi_x), tuple(chi_w), tuple(dq[:n] for dq in der),
+                tuple(dq[:n] for dq in der2))
+    return fld, dw, v_ff

@@ -1,8 +1,9 @@
 """The closed loop's derivative for one unicycle on Python floats: the robot process's fast path.
 
 Dynamics.rates (dgvf.core.field.guiding_field and dgvf.core.models.Unicycle.motion) with the
-coordination from the neighbours' sums (dgvf.core.field.coordination_sum), written out as loops
-over the axes and behaviours, without the Field's tuples and zips of every intermediate.
+coordination from the neighbours' sums: the field from dgvf.core.scalar_step.scalar_field (shared
+with the single integrator's fused step), the heading law written out as loops over the axes and
+behaviours, without the tuples and zips of every intermediate.
 Dormand-Prince evaluates it six times a step, and a unicycle agent's tick was twenty times a
 single integrator's; tests/test_scalar_unicycle.py proves the two agree to rounding on random
 states, 2D and 3D, m = 2 to 4, both heading laws, with limits, a tracked target and a leader.
@@ -12,12 +13,11 @@ from __future__ import annotations
 
 import math
 
-from dgvf.core.backend import SCALAR as _SCALAR
-from dgvf.core.field import Field, coordination_sum
+from dgvf.core.field import Field
 from dgvf.core.models import Dynamics, Unicycle
+from dgvf.core.scalar_step import scalar_field
 
-_TINY = 1e-12          # as dgvf.core.models
-_ZERO3 = (0.0, 0.0, 0.0)  # the target's curve derivatives: its position is given
+_TINY = 1e-12  # as dgvf.core.models
 
 
 class ScalarUnicycleRates:
@@ -44,48 +44,13 @@ class ScalarUnicycleRates:
 
     def __call__(self, t: float, y: tuple) -> tuple[tuple, Field]:
         dyn = self.dyn
-        n, m = dyn.n, dyn.m
-        curves, speeds, k, kc, ref = dyn.curves, dyn.speeds, dyn.k, dyn.kc, self.ref
+        n, m, speeds, k = dyn.n, dyn.m, dyn.speeds, dyn.k
         model = dyn.model
-        v_ff = None
-        pos, der, der2 = [], [], []
-        for q in range(m):
-            if curves[q] is None:  # f_1 is the target's estimate
-                p_hat, v_hat = self.target(t)
-                v_ff = v_hat if dyn.target_feed_forward else None
-                pos.append(p_hat)
-                der.append(_ZERO3)
-                der2.append(_ZERO3)
-            else:
-                p, dp, ddp = curves[q].jet(y[n + 1 + q], _SCALAR)
-                pos.append(p)
-                der.append(dp)
-                der2.append(ddp)
-        # guiding_field: phi = ((x - f_1) - f_2) - ..., chi_x = (s_1 f_1' + s_2 f_2' + ...) - K phi
-        phi, kphi, chi_x = [], [], []
-        for j in range(n):
-            p = y[j] - pos[0][j] - pos[1][j]
-            v = speeds[0] * der[0][j] + speeds[1] * der[1][j]
-            for q in range(2, m):
-                p = p - pos[q][j]
-                v = v + speeds[q] * der[q][j]
-            kp = k[j] * p
-            phi.append(p)
-            kphi.append(kp)
-            chi_x.append(v - kp if v_ff is None else v - kp + v_ff[j])
-        # w_k' = chi_wk + c_k, chi_wk = w_k*' + sum_j k_j phi_j f_k,j'
+        target = self.target(t) if dyn.curves[0] is None else None
         d, S = self.neighbours(t)
         w_leader = self.leader(t) if self.leader is not None else None
-        chi_w, dw = [], []
-        for q in range(m):
-            dq = der[q]
-            total = 0.0
-            for j in range(n):
-                total = total + kphi[j] * dq[j]
-            chi = speeds[q] + total
-            chi_w.append(chi)
-            dw.append(chi + coordination_sum(y[n + 1 + q], ref[q], d, S[q], kc[q],
-                                             w_leader if q == 0 else None, self.leader_gain))
+        fld, dw, v_ff = scalar_field(dyn, self.ref, self.leader_gain, y, target, d, S, w_leader)
+        chi_x, der, der2 = fld.chi_x, fld.d, fld.dd
         # Unicycle.motion
         theta = y[n]
         cx, cy = chi_x[0], chi_x[1]
@@ -114,6 +79,4 @@ class ScalarUnicycleRates:
             omega = omega + (cx * rate[1] - cy * rate[0]) / (safe * safe)
         if model.omega_max < math.inf:
             omega = max(-model.omega_max, min(model.omega_max, omega))
-        fld = Field(tuple(phi), tuple(chi_x), tuple(chi_w), tuple(dq[:n] for dq in der),
-                    tuple(dq[:n] for dq in der2))
         return (*dx, omega, *dw), fld
