@@ -1,1 +1,1 @@
-"""The robot process: one robot, its plant and its (w1, w2), talking only to its neighbours."""
+"""The robot process: one robot, its plant and its virtual coordinates (w1, ..., wm), talking only to its neighbours."""

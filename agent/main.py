@@ -11,7 +11,7 @@ integrated over (still reporting the last telemetry tick among them). At each ti
 2. publishes its own w at the tick's time, and telemetry for the monitor at a lower rate;
 3. integrates its plant and virtual coordinates to the next tick with the field, each
    neighbour's value predicted to the present and silent neighbours left out; a step that fails
-   or leaves the bounds is refused and the robot holds its last good state (agent/plant.py).
+   or leaves the bounds is refused and the robot holds its last good state (agent/loop.py).
 
 A live reconfiguration (`dgvf command`, dgvf.runtime.reconfig) is admitted when it arrives and
 applied at the start of the first tick at or after its t_apply, the same tick for every robot;
@@ -29,23 +29,23 @@ import gc
 import math
 import os
 import sys
-import time
 from collections import Counter
 from typing import NamedTuple
 
 from dgvf.core.estimation import TargetEstimator
 from dgvf.core.limits import derive, widen
-from dgvf.core.scenario import live
-from dgvf.core.scenario.build import Scenario, load
+from dgvf.core.scenario import Scenario, live, load
 from dgvf.runtime import protocol
 from dgvf.runtime.admission import CoordAdmission, PoseAdmission
+from dgvf.runtime.clock import WALL, Grid
 from dgvf.runtime.faults import LinkImpairment, link_spec
 from dgvf.runtime.net import Stop, fetch_epoch, open_session
 from dgvf.runtime.reconfig import Reconfigurations, fleet_config
 from dgvf.runtime.schedule import LinkSchedule, target_cuts, windows
+from dgvf.runtime.transport import ZenohTransport
 
+from .loop import ClosedLoop
 from .neighbours import Link, NeighbourTable
-from .plant import ClosedLoop
 from .resume import StateFile
 from .trigger import EventTrigger
 
@@ -71,9 +71,11 @@ def log(i: int, text: str) -> None:
 
 class Agent:
     def __init__(self, s: Scenario, i: int, time_scale: float, external_faults: bool = False,
-                 state_file: str | None = None, loader=None):
+                 state_file: str | None = None, loader=None, clock=WALL, say=None):
         net = s.spec.network
         self.s, self.i, self.n = s, i, s.n
+        self.clock = clock                        # dgvf.runtime.clock: the wall, or a test's
+        self.log = say or (lambda text: log(i, text))
         self.keys = protocol.Keys(s.name)
         self.inc = protocol.new_incarnation()
         self.seq = 0
@@ -138,7 +140,7 @@ class Agent:
         if s.spec.plant.kind == "external":
             from .robot import Robot
 
-            self.robot = Robot(s, i, limits, lead, self.validator, self.rejected)
+            self.robot = Robot(s, i, limits, lead, self.validator, self.rejected, clock)
         self.state_file = StateFile(state_file, self.n + 1 + self.m) if state_file and self.robot is None else None
         # live reconfigurations: loader(overrides) is this scenario with them (its own --set first)
         self.reconfig = Reconfigurations(s, loader or (lambda extra: load(s.spec.name, extra)), self.period,
@@ -152,51 +154,45 @@ class Agent:
 
     # --- network ----------------------------------------------------------------------------------
 
-    def declare(self, session) -> None:
-        import zenoh
-        from zenoh.handlers import RingChannel
-
-        keys, drop = self.keys, zenoh.CongestionControl.DROP
-        self.pub = session.declare_publisher(keys.coord(self.i), congestion_control=drop,
-                                             priority=zenoh.Priority.REAL_TIME, express=True)
-        self.pub_state = session.declare_publisher(keys.state(self.i), congestion_control=drop)
-        self.pub_stats = session.declare_publisher(keys.stats(self.i), congestion_control=drop)
-        self.subs = [(link, session.declare_subscriber(keys.coord(link.sender), RingChannel(COORD_RING)))
-                     for link in self.links]
+    def attach(self, net) -> None:
+        """Publishers and bounded rings on ``net`` (dgvf.runtime.transport)."""
+        keys = self.keys
+        self.pub = net.publisher(keys.coord(self.i), realtime=True, express=True)
+        self.pub_state = net.publisher(keys.state(self.i))
+        self.pub_stats = net.publisher(keys.stats(self.i))
+        self.subs = [(link, net.ring(keys.coord(link.sender), COORD_RING)) for link in self.links]
         self.target_sub = None
         self.subscribed = [keys.coord(j) for j in self.neighbours]
         if self.estimator is not None:
             key = keys.pose(self.s.spec.target.name)
-            self.target_sub = session.declare_subscriber(key, RingChannel(self.target_ring))
+            self.target_sub = net.ring(key, self.target_ring)
             self.subscribed.append(key)
         self.leader_sub = None
         if self.leader_link is not None:
             key = keys.leader(self.s.spec.target.name)
-            self.leader_sub = session.declare_subscriber(key, RingChannel(COORD_RING))
+            self.leader_sub = net.ring(key, COORD_RING)
             self.subscribed.append(key)
         if self.robot is not None:
-            self.robot.declare(session)
+            self.robot.attach(net)
             self.subscribed.append(self.robot.io.pose_key)
-        self.command_sub = session.declare_subscriber(keys.command, RingChannel(COMMAND_RING))
+        self.command_sub = net.ring(keys.command, COMMAND_RING)
         self.subscribed.append(keys.command)
-        self.token = session.liveliness().declare_token(keys.alive("agent", self.i))
+        self.token = net.token(keys.alive("agent", self.i))
 
     def receive(self, now: float, t: float) -> None:
         """Everything in the rings (at most their sizes: nothing can make this take longer)."""
         for link, sub in self.subs:
-            while (sample := sub.try_recv()) is not None:
-                self.accept(link, sample.payload.to_bytes(), now, t)
+            for payload in sub.payloads():
+                self.accept(link, payload, now, t)
         if self.target_sub is not None:
-            while (sample := self.target_sub.try_recv()) is not None:
-                self.accept_pose(sample.payload.to_bytes(), now, t)
+            for payload in self.target_sub.payloads():
+                self.accept_pose(payload, now, t)
         if self.leader_sub is not None:
-            while (sample := self.leader_sub.try_recv()) is not None:
-                self.accept_leader(sample.payload.to_bytes(), now, t)
+            for payload in self.leader_sub.payloads():
+                self.accept_leader(payload, now, t)
         if self.robot is not None:
             self.robot.receive(now, t)
-        commands = []
-        while (sample := self.command_sub.try_recv()) is not None:
-            commands.append(sample.payload.to_bytes())
+        commands = self.command_sub.payloads()
         if commands:
             self.accept_commands(commands, t)
 
@@ -245,11 +241,11 @@ class Agent:
         before = self.rejected.total()
         msg = self.reconfig.receive(payloads, round(t / self.period))
         if msg is not None:
-            log(self.i, f"reconfiguration {msg.seq} admitted: applies at t = {msg.t_apply:g} s")
+            self.log(f"reconfiguration {msg.seq} admitted: applies at t = {msg.t_apply:g} s")
         elif (self.rejected.total() > before
               and (reason := f"command: {self.reconfig.validator.last}") not in self._told):
             self._told.add(reason)  # one line per reason, as for other inputs; the counts go in Stats
-            log(self.i, f"refused a reconfiguration at t = {t:.2f} s: {self.reconfig.last_problem}; "
+            self.log(f"refused a reconfiguration at t = {t:.2f} s: {self.reconfig.last_problem}; "
                         f"further ones ({reason}) are counted")
 
     def reconfigure_due(self, k: int, t: float) -> None:
@@ -282,7 +278,7 @@ class Agent:
         self.s = new
         if self.trigger is not None:  # the receivers now predict with the new speeds: tell them at once
             self.trigger.reset()
-        log(self.i, f"reconfiguration {msg.seq} applied at t = {t:.3f} s (tick {k}): "
+        self.log(f"reconfiguration {msg.seq} applied at t = {t:.3f} s (tick {k}): "
                     f"{'; '.join(live.describe(old, new))}")
 
     def _tell(self, source: str, reason: str, msg, t: float) -> None:
@@ -290,13 +286,13 @@ class Agent:
         if reason not in self._told:
             self._told.add(reason)
             detail = f" (its time {msg.t_sim:.6g} s, ours {t:.6g} s)" if msg is not None else ""
-            log(self.i, f"dropped a message from {source}: {reason}{detail}; further ones are counted")
+            self.log(f"dropped a message from {source}: {reason}{detail}; further ones are counted")
 
     # --- outputs ----------------------------------------------------------------------------------
 
     def coord_payload(self, t: float) -> bytes:
         n, y, P = self.n, self.loop.y, protocol
-        msg = P.Coord(P.VERSION, self.i, self.inc, self.seq, t, time.time(), list(y[n + 1:]))
+        msg = P.Coord(P.VERSION, self.i, self.inc, self.seq, t, self.clock.now(), list(y[n + 1:]))
         self.seq += 1
         return P.encode(msg)
 
@@ -304,13 +300,13 @@ class Agent:
         n, y, P = self.n, self.loop.y, protocol
         F = self.loop.rates(t)
         stopped = self.robot is not None and self.robot.stopped
-        return P.encode(P.State(P.VERSION, self.i, self.inc, k, t, time.time(), list(y[:n]), y[n],
+        return P.encode(P.State(P.VERSION, self.i, self.inc, k, t, self.clock.now(), list(y[:n]), y[n],
                                 list(y[n + 1:]), list(F[n + 1:]), self.table.active, self.substeps,
                                 self.loop.holding, stopped, self.reconfig.seq))
 
     def stats_payload(self, t: float) -> bytes:
         P, r = protocol, self.robot
-        return P.encode(P.Stats(P.VERSION, self.i, self.inc, t, time.time(), self.ticks, self.late,
+        return P.encode(P.Stats(P.VERSION, self.i, self.inc, t, self.clock.now(), self.ticks, self.late,
                                 self.skipped, self.sent, self.loop.guard_events, r.filtered if r else 0,
                                 r.sidesteps if r else 0, dict(self.rejected),
                                 [link.stats() for link in self.links]))
@@ -323,7 +319,7 @@ class Agent:
         if len(config.phase) == self.m:
             self.fleet_phase = (config.seq, tuple(config.phase))
         if self.reconfig.restore(config, k) is not None:
-            log(self.i, f"could not take the fleet's reconfiguration {config.seq}: {self.reconfig.last_problem}")
+            self.log(f"could not take the fleet's reconfiguration {config.seq}: {self.reconfig.last_problem}")
         self.reconfigure_due(k, k * self.period)
 
     def start(self, epoch: float, k: int) -> None:
@@ -342,7 +338,7 @@ class Agent:
                 dt = self.t_state - t_rec  # w goes on at w*' meanwhile; the robot itself stood still
                 y = (*y[:n + 1], *(w + s * dt for w, s in zip(y[n + 1:], self.loop.speeds, strict=True)))
                 if self.loop.resume(y, self.t_state):
-                    log(self.i, f"resumed at x = ({', '.join(f'{c:.3f}' for c in y[:n])}) from {self.state_file.path} "
+                    self.log(f"resumed at x = ({', '.join(f'{c:.3f}' for c in y[:n])}) from {self.state_file.path} "
                                 f"(written at t = {t_rec:.2f} s)")
 
     def tick(self, k: int, t: float, now: float) -> Outbox:
@@ -353,7 +349,7 @@ class Agent:
         if not self.joined:
             self.joined = self.loop.join(t) or t >= self.join_deadline
             if self.joined:
-                log(self.i, f"joined at t = {t:.2f} s from {self.table.active} neighbours")
+                self.log(f"joined at t = {t:.2f} s from {self.table.active} neighbours")
         coord = state = skipped_state = stats = None
         robot = self.robot
         if robot is not None and robot.fresh(t):  # the measured pose, predicted to t, replaces the integrated one
@@ -375,7 +371,7 @@ class Agent:
             self.substeps = self.loop.advance(t, t + self.period)
             if self.loop.holding and now - self._guard_logged > GUARD_LOG_EVERY:
                 self._guard_logged = now
-                log(self.i, f"holding its last good state at t = {t:.2f} s: {self.loop.last_problem} "
+                self.log(f"holding its last good state at t = {t:.2f} s: {self.loop.last_problem} "
                             f"({self.loop.guard_events} refused steps so far)")
         command = None
         if robot is not None:  # a command every tick: the loop's motion over this tick, or a stop
@@ -403,44 +399,52 @@ class Agent:
         self.loop.advance(self.t_state, t)
         return skipped_state
 
-    def run(self, epoch: float, stop: Stop, config: protocol.FleetConfig | None = None) -> None:
+    def begin(self, epoch: float, config: protocol.FleetConfig | None = None) -> None:
+        """Join the fleet's grid at the first tick not yet past: tick k, simulated time k T, at
+        wall time epoch + (k + phase) T_wall (phase i / N with network.stagger)."""
         period_wall, net = self.period_wall, self.s.spec.network
-        # tick k, simulated time k T, at wall time epoch + (k + phase) T_wall
         phase = self.i / self.s.count if net.stagger and self.robot is None else 0.0
-        epoch_i = epoch + phase * period_wall
-        k = max(0, math.ceil((time.time() - epoch_i) / period_wall - 1e-9))
+        self.grid = grid = Grid(epoch + phase * period_wall, period_wall, self.clock.now())
         if config is not None and config.seq > 0:  # the fleet was reconfigured before this start
-            self.adopt(config, k)
-        self.start(epoch, k)
-        log(self.i, f"running as pid {os.getpid()} (incarnation {self.inc:08x}): {net.rate_hz:g} Hz "
+            self.adopt(config, grid.k)
+        self.start(epoch, grid.k)
+        self.log(f"running as pid {os.getpid()} (incarnation {self.inc:08x}): {net.rate_hz:g} Hz "
                     + (f"({phase * period_wall * 1e3:.1f} ms after the grid) " if phase else "")
-                    + f"from tick {k}; subscribes to: {' '.join(self.subscribed)}")
+                    + f"from tick {grid.k}; subscribes to: {' '.join(self.subscribed)}")
+
+    def next_wake(self) -> float:
+        return self.grid.deadline()
+
+    def wake(self) -> None:
+        """The tick that is due: receive, tick, publish (periods missed entirely are skipped)."""
+        grid = self.grid
+        now = self.clock.now()
+        jump, lateness = grid.arrive(now)
+        self.skipped += jump
+        if lateness > 0.5 * self.period_wall:
+            self.late += 1
+        k = grid.k
+        t = k * self.period
+        self.receive(now, t)
+        out = self.tick(k, t, now)
+        if out.coord is not None:
+            self.pub.put(out.coord)
+        if out.skipped_state is not None:
+            self.pub_state.put(out.skipped_state)
+        if out.state is not None:
+            self.pub_state.put(out.state)
+        if out.stats is not None:
+            self.pub_stats.put(out.stats)
+        if out.command is not None:
+            self.robot.cmd_pub.put(out.command, attachment=self.robot.io.attachment)
+        grid.k += 1
+
+    def run(self, epoch: float, stop: Stop, config: protocol.FleetConfig | None = None) -> None:
+        self.begin(epoch, config)
         gc.freeze()  # start-up objects never die: keep collections from walking them every tick
-        while stop.wait_until(epoch_i + k * period_wall):
-            now = time.time()
-            lateness = now - (epoch_i + k * period_wall)
-            if lateness > period_wall:      # whole periods missed: go on from the current tick
-                jump = int(lateness / period_wall)
-                self.skipped += jump
-                k += jump
-                lateness -= jump * period_wall
-            if lateness > 0.5 * period_wall:
-                self.late += 1
-            t = k * self.period
-            self.receive(now, t)
-            out = self.tick(k, t, now)
-            if out.coord is not None:
-                self.pub.put(out.coord)
-            if out.skipped_state is not None:
-                self.pub_state.put(out.skipped_state)
-            if out.state is not None:
-                self.pub_state.put(out.state)
-            if out.stats is not None:
-                self.pub_stats.put(out.stats)
-            if out.command is not None:
-                self.robot.cmd_pub.put(out.command, attachment=self.robot.io.attachment)
-            k += 1
-        log(self.i, f"stopping ({stop.reason}) after {self.ticks} ticks, {self.late} late, "
+        while self.clock.sleep_until(self.next_wake(), stop):
+            self.wake()
+        self.log(f"stopping ({stop.reason}) after {self.ticks} ticks, {self.late} late, "
                     f"{self.skipped} skipped; {self.loop.guard_events} refused steps; "
                     f"dropped: {dict(self.rejected) or 'nothing'}"
                     + (f"; sent {self.sent} ({dict(self.trigger.why)})" if self.trigger is not None else "")
@@ -458,12 +462,13 @@ def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, tim
     session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
                            announce=lambda text: log(i, text))
     try:
-        agent.declare(session)
+        net = ZenohTransport(session)
+        agent.attach(net)
         if epoch is None:
-            epoch = fetch_epoch(session, agent.keys.epoch, stop, lambda text: log(i, text))
+            epoch = fetch_epoch(net, agent.keys.epoch, stop, lambda text: log(i, text))
         if epoch is not None:
             # after subscribing to commands, so that none falls between the answer and the subscription
-            config = fleet_config(agent.keys, session, timeout=0.5)
+            config = fleet_config(agent.keys, net, timeout=0.5)
             agent.run(epoch, stop, config)
         agent.token.undeclare()
         return 0

@@ -26,7 +26,7 @@ from collections import deque
 
 from dgvf.core.kinematics import command_between, move, saturate
 from dgvf.core.safety import SafetyFilter, horizon, point_velocity, unicycle_point, unicycle_to_point
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 from dgvf.runtime.admission import PoseAdmission
 from dgvf.runtime.protocol import Validator
 from dgvf.runtime.robot_io import RobotIO
@@ -35,10 +35,10 @@ POSE_RING, SENSED_RING = 8, 4
 
 
 class Robot:
-    def __init__(self, s: Scenario, i: int, limits, lead: float, validator: Validator, rejected):
+    def __init__(self, s: Scenario, i: int, limits, lead: float, validator: Validator, rejected, clock=None):
         plant, safety = s.spec.plant, s.spec.safety
         self.s, self.i, self.n = s, i, s.n
-        self.io = RobotIO(s, i)
+        self.io = RobotIO(s, i, clock=clock)
         self.validator = validator
         self.rejected = rejected
         self.unicycle = self.io.unicycle
@@ -67,25 +67,21 @@ class Robot:
         self.filtered = self.sidesteps = 0   # ticks the filter changed the command, or broke a deadlock
         self.nearest = math.inf     # m, the closest robot the sensor saw last
 
-    def declare(self, session) -> None:
-        import zenoh
-        from zenoh.handlers import RingChannel
-
-        self.pose_sub = session.declare_subscriber(self.io.pose_key, RingChannel(POSE_RING))
-        self.sensed_sub = session.declare_subscriber(self.io.sensed_key, RingChannel(SENSED_RING)) \
-            if self.filter is not None else None
+    def attach(self, net) -> None:
+        """The robot's keys on ``net`` (dgvf.runtime.transport)."""
+        self.pose_sub = net.ring(self.io.pose_key, POSE_RING)
+        self.sensed_sub = net.ring(self.io.sensed_key, SENSED_RING) if self.filter is not None else None
         # not express: the router batches every robot's command towards one plant (a motion-capture
         # bridge, say); express, 82 of them at once overflowed that link's queue and were dropped
         # in bursts long enough for the robots' watchdogs to stop them
-        self.cmd_pub = session.declare_publisher(self.io.cmd_key, congestion_control=zenoh.CongestionControl.DROP,
-                                                 priority=zenoh.Priority.REAL_TIME)
+        self.cmd_pub = net.publisher(self.io.cmd_key, realtime=True)
 
     def receive(self, now: float, t: float) -> None:
-        while (sample := self.pose_sub.try_recv()) is not None:
-            self.accept_pose(sample.payload.to_bytes(), now, t)
+        for payload in self.pose_sub.payloads():
+            self.accept_pose(payload, now, t)
         if self.sensed_sub is not None:
-            while (sample := self.sensed_sub.try_recv()) is not None:
-                self.accept_sensed(sample.payload.to_bytes(), t)
+            for payload in self.sensed_sub.payloads():
+                self.accept_sensed(payload, t)
 
     def accept_pose(self, payload: bytes, now: float, t: float) -> str | None:
         pose = self.io.decode_pose(payload, self.validator)

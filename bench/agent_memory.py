@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 STEPS = ("zenoh", "msgspec", "dgvf.core.curves", "dgvf.core.models", "dgvf.core.scenario.schema",
-         "dgvf.core.scenario.build", "dgvf.runtime.protocol", "dgvf.runtime.net", "dgvf.agent.main")
+         "dgvf.core.scenario", "dgvf.runtime.protocol", "dgvf.runtime.net", "dgvf.agent.main")
 
 
 def private_mb() -> float:
@@ -45,7 +45,7 @@ def main() -> None:
         if name == "msgspec":
             after_bare = now
     from dgvf.agent.main import Agent
-    from dgvf.core.scenario.build import load
+    from dgvf.core.scenario import load
 
     s = load(args.scenario, [])
     Agent(s, 0, 1.0)

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from dgvf.agent.main import Agent
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 from dgvf.runtime import protocol as P
 
 

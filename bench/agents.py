@@ -41,6 +41,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from dgvf.runtime.net import free_port
+
 HERE = Path(__file__).resolve().parent
 DGVF = [sys.executable, "-m", "dgvf.cli"]
 
@@ -88,12 +90,6 @@ def memory_mb(pids: list[int]) -> tuple[float, float]:
         except OSError:
             continue
     return (statistics.median(rss) if rss else float("nan"), statistics.median(pss) if pss else float("nan"))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def start_router(log: Path):

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dgvf.core.scenario.build import builtin_names, load
+from dgvf.core.scenario import builtin_names, load
 from dgvf.core.sim import simulate
 
 HEADER = ("| run | robots | duration | converged at | final path error (m) | final coord error | "

@@ -21,7 +21,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from dgvf.runtime.harness import LiveRun, ask_epoch, errors_from_recording, wait_sim
+import numpy as np
+
+from dgvf.monitor.series import read
+from dgvf.runtime.harness import LiveRun, ask_epoch, wait_sim
 
 CIRCLE = "paper-experiment-circle"
 
@@ -77,7 +80,7 @@ def attack(kind: str, session, s, epoch: float, at: float, length: float) -> flo
 def case(name: str, spec: dict, duration: float, out: Path) -> dict:
     import zenoh
 
-    from dgvf.core.scenario.build import load
+    from dgvf.core.scenario import load
     from dgvf.runtime import security
     from dgvf.runtime.net import open_session
     from dgvf.runtime.redteam import NOT_A_TIME, Attacker, far_future_epoch
@@ -122,7 +125,7 @@ def case(name: str, spec: dict, duration: float, out: Path) -> dict:
     finally:
         run.stop()
     tol = summary["tolerances"]
-    t, path, coord = errors_from_recording(out / "recording.rrd")
+    t, path, coord = (np.array(v) for v in read(out / "recording.rrd").maxima())
     ok = (path <= tol["path"]) & (coord <= tol["coord"])
     faults = summary.get("faults", [])
     healed = faults[0]["healed_at"] if faults else ended

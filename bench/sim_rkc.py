@@ -27,7 +27,7 @@ from sim_step import fleet
 
 import dgvf.core.sim as sim_module
 from dgvf.core.integrate import Stepper
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 
 EPS_DAMP = 2.0 / 13.0
 

@@ -18,7 +18,7 @@ import time
 
 
 def fleet(n: int, overrides=()):
-    from dgvf.core.scenario.build import load
+    from dgvf.core.scenario import load
 
     return load("paper-enclosing", [f"groups[0].count={n}", "graph.type=ring",
                                     'groups[0].orbit={type="ellipse", a=15.7, b=10.0, pitch=1.5707963267948966}',

@@ -24,7 +24,7 @@ from sim_step import fleet  # bench/ is on the path when this file runs
 
 import dgvf.core.sim as sim_module
 from dgvf.core.integrate import Stepper
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 
 # ROS34PW2 in the standard form (I - gamma h W) k_i = h F(y + sum_j alpha_ij k_j) + h W sum_j gamma_ij k_j
 GAMMA = 0.43586652150845900

@@ -16,13 +16,13 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def _load(name: str, overrides: list[str]):
-    from dgvf.core.scenario.build import load
+    from dgvf.core.scenario import load
 
     return load(name, overrides)
 
 
 def cmd_list(args) -> int:
-    from dgvf.core.scenario.build import builtin_names, load
+    from dgvf.core.scenario import builtin_names, load
 
     for name in builtin_names():
         print(f"{name:28s} {load(name).spec.description}")
@@ -67,7 +67,7 @@ def cmd_sim(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from dgvf.runtime.cli import positive
+    from dgvf.runtime.argtypes import positive
 
     parser = argparse.ArgumentParser(
         prog="dgvf", description="Distributed guiding vector fields: formations, enclosing and "
@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from dgvf.core.scenario.build import ScenarioError
+    from dgvf.core.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
     try:

@@ -14,11 +14,14 @@ import time
 from pathlib import Path
 
 from dgvf.core.metrics import write_summary
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 from dgvf.runtime import protocol
+from dgvf.runtime.clock import WALL
 from dgvf.runtime.net import Stop, believable_epoch, open_session
+from dgvf.runtime.transport import ZenohTransport
 
 from .observer import Observer
+from .reports import message_report
 
 
 class Status:
@@ -38,7 +41,7 @@ class Status:
             return
         self._last = now
         last = obs.last
-        msgs = obs.messages()
+        msgs = message_report(obs.s, obs.stats, obs.validator.rejected)
         lat = msgs["latency_ms"]
         path, coord = (last.path_max, last.coord_max) if last else (float("nan"), float("nan"))
         text = (f"t = {last.t if last else 0.0:7.2f} s  agents {len(obs.alive)}/{obs.s.count}  "
@@ -90,15 +93,124 @@ class EpochQuery:
         return None
 
 
+def say(text: str) -> None:
+    print(f"monitor: {text}", file=sys.stderr, flush=True)
+
+
+class Monitor:
+    """The monitor's loop: ``attach`` to a transport, ``begin`` once the epoch is known, then
+    ``wake`` at every ``next_wake`` (every ``poll`` wall seconds) until ``done``.
+
+    Each wake takes what arrived (liveliness, events, reconfigurations, the target's poses,
+    statistics, telemetry), closes the samples that are ready, records them, and ends the run
+    when the sample at ``until`` is closed, or when the clock is past it by a grace and no
+    telemetry came (a fleet that is gone must not keep the monitor waiting)."""
+
+    def __init__(self, s: Scenario, time_scale: float = 1.0, loader=None, until: float | None = None,
+                 recording=None, clock=WALL, poll: float = 0.05, say=say):
+        self.s, self.time_scale, self.until, self.clock, self.poll = s, time_scale, until, clock, poll
+        self.say = say
+        self.obs = Observer(s, time_scale, loader, clock)
+        self.recording = recording
+        self.epoch: float | None = None
+        self.finished = False     # the sample at `until` was closed
+        self.gave_up = False      # the clock passed `until` (and a grace) without it
+        self._next = clock.now()
+
+    def attach(self, net) -> None:
+        s, keys = self.s, protocol.Keys(self.s.name)
+        # One bounded ring per robot and kind: a flood on one key costs only that key's messages.
+        ring = max(16, 4 * round(s.spec.network.telemetry_hz / 20.0 + 1))
+        self.states = [net.ring(keys.state(i), ring) for i in range(s.count)]
+        self.stats = [net.ring(keys.stats(i), 4) for i in range(s.count)]
+        self.poses = None
+        if s.spec.target is not None:
+            self.poses = net.ring(keys.pose(s.spec.target.name), max(64, round(s.spec.target.rate_hz / 10)))
+        self.events = net.ring(keys.events, 256)
+        self.commands = net.ring(keys.command, 16)
+        self.alive = net.liveliness(keys.alive_all, 1 << 12)
+        # subscribed: the launcher starts the run once this token (and every agent's) is up
+        self.token = net.token(keys.alive("monitor", "monitor"))
+
+    def restore(self, config: protocol.FleetConfig | None) -> None:
+        """A monitor started mid-run learns the formation the fleet runs (after subscribing to commands)."""
+        if config is not None and (text := self.obs.restore(config)) and self.recording:
+            self.recording.event(self.obs.events[-1][0], text, "INFO")
+
+    def begin(self, epoch: float) -> None:
+        self.epoch = epoch
+
+    @property
+    def done(self) -> bool:
+        return self.finished or self.gave_up
+
+    def next_wake(self) -> float:
+        return self._next
+
+    def wake(self) -> None:
+        obs, rec, until = self.obs, self.recording, self.until
+        now = self.clock.now()
+        self._next = now + self.poll
+        t_now = None
+        if self.epoch is not None:
+            t_now = (now - self.epoch) * self.time_scale
+            obs.start_clock(t_now)
+        for smp in self.alive.samples():
+            text = obs.liveliness(smp.key, smp.put)
+            if rec and text:
+                rec.event(obs.latest_t, text, "INFO" if smp.put else "WARN")
+        for payload in self.events.payloads():
+            if (text := obs.add_event(payload)) and rec:
+                rec.event(obs.events[-1][0], text, obs.events[-1][1])
+        payloads = self.commands.payloads()
+        if payloads and (text := obs.add_commands(payloads)):
+            self.say(text)
+            if rec:
+                rec.event(obs.events[-1][0], text, "INFO")
+        if self.poses is not None:
+            for payload in self.poses.payloads():
+                obs.add_pose(payload)
+        for ring in self.stats:
+            for smp in ring.samples():
+                obs.add_stats(smp.payload, smp.key)
+        for ring in self.states:
+            for smp in ring.samples():
+                if (text := obs.add_state(smp.payload, smp.key)) and rec:
+                    rec.event(obs.latest_t, text, "INFO")
+        for smp in obs.ready(t_now=t_now):
+            if rec:
+                rec.sample(smp)
+            if until is not None and smp.t >= until - 1e-9:
+                self.finished = True
+        # --until also ends the run by the clock (plus a grace for telemetry in flight), so a
+        # monitor whose agents are gone does not wait forever
+        if (until is not None and self.epoch is not None and not self.finished
+                and now > self.epoch + until / self.time_scale + 3.0):
+            self.say(f"no telemetry for t = {until:g} s by its time; finishing")
+            self.gave_up = True
+
+    def finish(self, stopped: bool) -> str:
+        """The run's status; the last samples closed and recorded."""
+        obs, s = self.obs, self.s
+        state = "interrupted"
+        if self.finished:  # the end was reached; by the whole fleet?
+            state = "completed" if obs.last is not None and obs.last.complete else "failed"
+            if state == "failed":
+                missing = sorted(set(range(s.count)) - set(obs.last.states))
+                self.say(f"t = {self.until:g} s reached, but {len(missing)} of {s.count} robots did not "
+                    f"report at the end ({', '.join(map(str, missing[:20]))})")
+        elif not stopped:
+            state = "failed"   # gave up: no telemetry by the end
+        for smp in obs.ready(final=True):
+            if self.recording:
+                self.recording.sample(smp)
+        return state
+
+
 def run(s: Scenario, connect: list[str], record: str | None = None, summary: str | None = None,
         spawn: bool = False, serve: bool = False, until: float | None = None,
         parent_pid: int | None = None, status: bool = True, epoch: float | None = None,
         time_scale: float = 1.0, credentials=None, zenoh_config: str | None = None, loader=None) -> int:
-    import zenoh
-    from zenoh.handlers import RingChannel
-
-    keys = protocol.Keys(s.name)
-    obs = Observer(s, time_scale, loader)
     stop = Stop(parent_pid)
     recording = None
     if record or spawn or serve:
@@ -109,98 +221,37 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
         recording = Recording(s, record, spawn=spawn, serve=serve)
         if recording.url:
             # rerun-sdk's servers bind every interface and take no address: say so
-            print(f"monitor: serving the recording on every interface (0.0.0.0), ports 9876 (gRPC) and "
-                  f"9090 (web viewer): http://127.0.0.1:9090/?url={recording.url} from this host, "
-                  f"or `rerun --connect {recording.url}`", file=sys.stderr, flush=True)
+            say(f"serving the recording on every interface (0.0.0.0), ports 9876 (gRPC) and "
+                f"9090 (web viewer): http://127.0.0.1:9090/?url={recording.url} from this host, "
+                f"or `rerun --connect {recording.url}`")
+    monitor = Monitor(s, time_scale, loader, until, recording)
     session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
-                           announce=lambda text: print(f"monitor: {text}", file=sys.stderr, flush=True))
+                           announce=say)
     display = Status(status)
     state = "interrupted"
     try:
-        # One bounded ring per robot and kind: a flood on one key costs only that key's messages.
-        ring = max(16, 4 * round(s.spec.network.telemetry_hz / 20.0 + 1))
-        states = [session.declare_subscriber(keys.state(i), RingChannel(ring)) for i in range(s.count)]
-        stats = [session.declare_subscriber(keys.stats(i), RingChannel(4)) for i in range(s.count)]
-        poses = None
-        if s.spec.target is not None:
-            poses = session.declare_subscriber(keys.pose(s.spec.target.name),
-                                               RingChannel(max(64, round(s.spec.target.rate_hz / 10))))
-        events = session.declare_subscriber(keys.events, RingChannel(256))
-        commands = session.declare_subscriber(keys.command, RingChannel(16))
-        alive = session.liveliness().declare_subscriber(keys.alive_all, RingChannel(1 << 12), history=True)
-        asking = EpochQuery(session, keys.epoch) if epoch is None else None
+        net = ZenohTransport(session)
+        monitor.attach(net)
+        asking = EpochQuery(session, protocol.Keys(s.name).epoch) if epoch is None else None
+        if epoch is not None:
+            monitor.begin(epoch)
         from dgvf.runtime.reconfig import fleet_config
 
-        # a monitor started mid-run learns the formation the fleet runs (after subscribing to commands)
-        config = fleet_config(keys, session, timeout=0.5)
-        if config is not None and (text := obs.restore(config)) and recording:
-            recording.event(obs.events[-1][0], text, "INFO")
+        monitor.restore(fleet_config(protocol.Keys(s.name), net, timeout=0.5))
         last_summary = time.monotonic()
-        finished = False
-        give_up = None
         gc.freeze()  # start-up objects never die
-        while not stop.stopped and not finished:
-            stop.wait_until(time.time() + 0.05)
-            if epoch is None and (epoch := asking.poll()) is not None:
-                print(f"monitor: epoch {epoch!r}", file=sys.stderr, flush=True)
-            t_now = None
-            if epoch is not None:
-                t_now = (time.time() - epoch) * time_scale
-                obs.start_clock(t_now)
-                # --until also ends the run by the clock (plus a grace for telemetry in flight),
-                # so a monitor whose agents are gone does not wait forever
-                if until is not None and give_up is None:
-                    give_up = epoch + until / time_scale + 3.0
-            while (sample := alive.try_recv()) is not None:
-                put = sample.kind == zenoh.SampleKind.PUT
-                text = obs.liveliness(str(sample.key_expr), put)
-                if recording and text:
-                    recording.event(obs.latest_t, text, "INFO" if put else "WARN")
-            while (sample := events.try_recv()) is not None:
-                if (text := obs.add_event(sample.payload.to_bytes())) and recording:
-                    recording.event(obs.events[-1][0], text, obs.events[-1][1])
-            payloads = []
-            while (sample := commands.try_recv()) is not None:
-                payloads.append(sample.payload.to_bytes())
-            if payloads and (text := obs.add_commands(payloads)):
-                print(f"monitor: {text}", file=sys.stderr, flush=True)
-                if recording:
-                    recording.event(obs.events[-1][0], text, "INFO")
-            if poses is not None:
-                while (sample := poses.try_recv()) is not None:
-                    obs.add_pose(sample.payload.to_bytes())
-            for sub in stats:
-                while (sample := sub.try_recv()) is not None:
-                    obs.add_stats(sample.payload.to_bytes(), str(sample.key_expr))
-            for sub in states:
-                while (sample := sub.try_recv()) is not None:
-                    if (text := obs.add_state(sample.payload.to_bytes(), str(sample.key_expr))) and recording:
-                        recording.event(obs.latest_t, text, "INFO")
-            for smp in obs.ready(t_now=t_now):
-                if recording:
-                    recording.sample(smp)
-                if until is not None and smp.t >= until - 1e-9:
-                    finished = True
-            display.update(obs)
-            if give_up is not None and not finished and time.time() > give_up:
-                print(f"monitor: no telemetry for t = {until:g} s by its time; finishing", file=sys.stderr, flush=True)
-                break
+        while not monitor.done and monitor.clock.sleep_until(monitor.next_wake(), stop):
+            if monitor.epoch is None and (found := asking.poll()) is not None:
+                say(f"epoch {found!r}")
+                monitor.begin(found)
+            monitor.wake()
+            display.update(monitor.obs)
             if summary and time.monotonic() - last_summary > 1.0:
-                write_summary(obs.summary("running"), summary)
+                write_summary(monitor.obs.summary("running"), summary)
                 last_summary = time.monotonic()
-        if finished:  # the end was reached; by the whole fleet?
-            state = "completed" if obs.last is not None and obs.last.complete else "failed"
-            if state == "failed":
-                missing = sorted(set(range(s.count)) - set(obs.last.states))
-                print(f"monitor: t = {until:g} s reached, but {len(missing)} of {s.count} robots did not "
-                      f"report at the end ({', '.join(map(str, missing[:20]))})", file=sys.stderr, flush=True)
-        elif not stop.stopped:
-            state = "failed"   # gave up: no telemetry by the end
-        for smp in obs.ready(final=True):
-            if recording:
-                recording.sample(smp)
+        state = monitor.finish(stop.stopped)
         if summary:
-            write_summary(obs.summary(state), summary)
+            write_summary(monitor.obs.summary(state), summary)
         return 0 if state == "completed" else 1
     finally:
         display.close()

@@ -1,4 +1,10 @@
-"""The monitor's computation: errors on time-aligned samples, message statistics, faults, the summary.
+"""The monitor's computation: its inputs, the samples they make, the summary.
+
+    observer.py  what arrives (telemetry, statistics, poses, events, reconfigurations,
+                 liveliness) and when a sample closes; the summary
+    samples.py   one sample's errors
+    series.py    the errors over the run (and read back from the recording)
+    reports.py   message statistics, each fault's recovery, each reconfiguration's time
 
 Agents publish telemetry at ticks of a grid they all share (tick k at simulated time k T), so the
 monitor compares values taken at one instant: a sample is the set of states with the same tick.
@@ -26,86 +32,26 @@ from __future__ import annotations
 
 import bisect
 import math
-import time
 from collections import Counter, deque
-from dataclasses import dataclass, field
 
 from dgvf.core import metrics
-from dgvf.core.backend import SCALAR
 from dgvf.core.limits import derive
-from dgvf.core.scenario import live
-from dgvf.core.scenario.build import Scenario, load
+from dgvf.core.scenario import Scenario, live, load
 from dgvf.runtime import protocol
 from dgvf.runtime.admission import PoseAdmission
+from dgvf.runtime.clock import WALL
 from dgvf.runtime.reconfig import Reconfigurations
 from dgvf.runtime.schedule import windows
 
-
-@dataclass
-class Sample:
-    tick: int
-    t: float
-    states: dict[int, protocol.State]
-    path: list[float]            # per robot (nan when it did not report)
-    coord: list[list[float]]     # per coordinate, per edge
-    speed: list[list[float]]     # per coordinate, per robot
-    target: tuple[float, ...] | None
-    complete: bool               # every robot reported
-    leader: float = math.nan     # a pinned target: max over robots |w1_i - w1*_i - w1_L(t)|
-    min_distance: float = math.inf   # m, the closest pair of robots that reported
-    formation: Formation | None = None   # the references it was compared with
-
-    @property
-    def path_max(self) -> float:
-        return max((v for v in self.path if not math.isnan(v)), default=math.nan)
-
-    @property
-    def coord_max(self) -> float:
-        vals = [v for c in self.coord for v in c if not math.isnan(v)]
-        if not math.isnan(self.leader):
-            vals.append(self.leader)
-        return max(vals, default=0.0)
-
-
-def _nanmax(values):
-    vals = [v for v in values if not math.isnan(v)]
-    return max(vals) if vals else math.nan
-
-
-@dataclass
-class Formation:
-    """References, speeds and curves in force from tick ``tick`` on (seq 0: the scenario's)."""
-
-    tick: int
-    seq: int
-    scenario: Scenario
-    dynamics: list
-    overrides: list[str] = field(default_factory=list)
-    what: str = ""
-    not_switched: set = field(default_factory=set)   # robots whose telemetry ran another one
-
-    @classmethod
-    def of(cls, s: Scenario, tick: int = 0, seq: int = 0, overrides=(), what: str = "") -> Formation:
-        return cls(tick, seq, s, [s.robot_dynamics(i) for i in range(s.count)], list(overrides), what)
-
-
-@dataclass
-class Fault:
-    """A scheduled fault as the monitor saw it: planned window, and the launcher's actual times."""
-
-    index: int
-    kind: str
-    robots: list[int]
-    text: str
-    planned: tuple[float, float]
-    started_at: float | None = None
-    healed_at: float | None = None
-    seen: set = field(default_factory=set)
+from .reports import Fault, fault_report, message_report, reconfiguration_report
+from .samples import Formation, Sample, evaluate, nanmax
+from .series import Series
 
 
 class Observer:
-    def __init__(self, scenario: Scenario, time_scale: float = 1.0, loader=None):
+    def __init__(self, scenario: Scenario, time_scale: float = 1.0, loader=None, clock=WALL):
         s = self.s = scenario
+        self.clock = clock   # dgvf.runtime.clock: what "now" is for the inputs' admission
         self.n = s.n
         self.edges = s.graph.edges
         self.telemetry_ticks = max(1, round(s.spec.network.rate_hz / s.spec.network.telemetry_hz))
@@ -124,10 +70,7 @@ class Observer:
         self.events: list[tuple[float, str, str]] = []  # (t_sim, level, text)
         self.faults = {w.index: Fault(w.index, w.kind, w.robots, w.describe(), (w.start, w.end))
                        for w in windows(s.spec.faults)}
-        self.times: list[float] = []
-        self.path_max: list[float] = []
-        self.coord_max: list[float] = []
-        self.complete: list[bool] = []
+        self.series = Series(s.count)   # the errors of every closed sample (monitor/series.py)
         self.last: Sample | None = None
         self.last_complete: Sample | None = None
         self.validator = protocol.Validator()
@@ -177,7 +120,7 @@ class Observer:
         if msg is None or self.pose_admission is None:
             return
         if self.t_now is not None:
-            reason = self.pose_admission.check(msg, self.t_now, time.time())
+            reason = self.pose_admission.check(msg, self.t_now, self.clock.now())
             if reason is not None:
                 self.validator.reject(reason)
                 return
@@ -298,41 +241,9 @@ class Observer:
         return out
 
     def evaluate(self, tick: int, states: dict[int, protocol.State], complete: bool) -> Sample:
-        s, nan, m = self.s, math.nan, self.s.m
-        form = self.formation_at(tick)
-        w_ref, speeds = form.scenario.w_ref, form.scenario.speeds
-        if form.seq:
-            form.not_switched.update(i for i, st in states.items() if st.formation != form.seq)
-        t = tick * self.period if not states else next(iter(states.values())).t_sim
-        target = self.target_at(t) if s.tracks_target else None
-        path = [nan] * s.count
-        speed = [[nan] * s.count for _ in range(m)]
-        for i, st in states.items():
-            dyn = form.dynamics[i]
-            if dyn.f is None and target is None:
-                continue
-            y = (*st.x, st.theta, *st.w)
-            fld = dyn.field(y, (target, None) if dyn.f is None else None, SCALAR)
-            path[i] = math.sqrt(sum(p * p for p in fld.phi))
-            for k in range(m):
-                speed[k][i] = abs(st.dw[k] - speeds[k])
-        coord = [[] for _ in range(m)]
-        for a, b in self.edges:
-            for k in range(m):
-                coord[k].append(abs((states[a].w[k] - w_ref[k][a]) - (states[b].w[k] - w_ref[k][b]))
-                                if a in states and b in states else nan)
-        leader = nan
-        if s.leader is not None and states:
-            w_l = s.leader.parameter(t)
-            leader = max(abs(st.w[0] - w_ref[0][i] - w_l) for i, st in states.items())
-        pts = [st.x for st in states.values()]
-        closest = min((math.dist(a, b) for j, a in enumerate(pts) for b in pts[j + 1:]), default=math.inf)
-        self._safety(closest, pts)
-        sample = Sample(tick, t, states, path, coord, speed, target, complete, leader, closest, form)
-        self.times.append(t)
-        self.path_max.append(sample.path_max)
-        self.coord_max.append(sample.coord_max)
-        self.complete.append(complete)
+        sample = evaluate(self.s, self.formation_at(tick), tick, states, complete, self.target_at)
+        self._safety(sample.min_distance, [st.x for st in states.values()])
+        self.series.add(sample.t, sample.path, sample.coord, sample.leader, len(states))
         self.last = sample
         if complete:
             self.last_complete = sample
@@ -348,97 +259,6 @@ class Observer:
 
     # --- summary ----------------------------------------------------------------------------------
 
-    def messages(self) -> dict:
-        sent = received = lost = rejected = dropped = duplicated = stale = 0
-        ticks = late = skipped = guard = filtered = sidesteps = 0
-        reasons: Counter[str] = Counter()
-        latency = protocol.empty_histogram()
-        age = protocol.empty_age_histogram()
-        links, agents = {}, {}
-        for i, st in sorted(self.stats.items()):
-            sent += st.sent
-            agents[str(i)] = {"ticks": st.ticks, "sent": st.sent}  # this incarnation's, cumulative
-            ticks += st.ticks
-            late += st.late_ticks
-            skipped += st.skipped_ticks
-            guard += st.guard_events
-            filtered += st.filtered
-            sidesteps += st.sidesteps
-            reasons.update(st.rejected)
-            for link in st.links:
-                received += link.received
-                lost += link.lost
-                dropped += link.dropped_by_faults
-                duplicated += link.duplicated
-                stale += link.stale
-                latency = [a + b for a, b in zip(latency, link.latency, strict=True)]
-                age = [a + b for a, b in zip(age, link.age, strict=True)]
-                links[f"{link.sender}->{i}"] = {
-                    "received": link.received, "lost": link.lost, "rejected": link.rejected,
-                    "dropped_by_faults": link.dropped_by_faults,
-                    "latency_ms": _quantiles(link.latency), "age_ms": self._age_quantiles(link.age)}
-            rejected = sum(reasons.values())
-        return {
-            "sent": sent, "received": received, "lost": lost, "rejected": rejected,
-            "rejected_by_reason": dict(sorted(reasons.items())),
-            "dropped_by_faults": dropped, "duplicated": duplicated, "stale": stale,
-            "latency_ms": _quantiles(latency), "information_age_ms": self._age_quantiles(age),
-            # a deadline is on time if its tick started within half a period; skipped ones were not
-            "ticks": {"total": ticks, "late": late, "skipped": skipped,
-                      "on_time_pct": round(100.0 * (ticks - late) / (ticks + skipped), 3) if ticks else None},
-            "guard_events": guard,
-            "safety_filter": {"ticks_changed": filtered, "sidesteps": sidesteps},
-            "rejected_at_monitor": dict(self.validator.rejected),
-            "links": links,
-            "agents": agents,
-        }
-
-    def _age_quantiles(self, hist: list[int]) -> dict:
-        period_ms = 1000.0 / self.s.spec.network.rate_hz
-        return _quantiles(hist, lambda h, q: protocol.age_quantile(h, q, period_ms))
-
-    def fault_report(self) -> list[dict]:
-        """Each scheduled fault: when it started and healed, and when the fleet was back within
-        tolerance (checked up to the next fault's start, or the end)."""
-        tol = self.s.spec.tolerances
-        exceeds = [p > tol.path or c > tol.coord for p, c in zip(self.path_max, self.coord_max, strict=True)]
-        faults = sorted(self.faults.values(), key=lambda f: f.planned[0])
-        out = []
-        for j, f in enumerate(faults):
-            started = f.started_at if f.started_at is not None else f.planned[0]
-            healed = f.healed_at if f.healed_at is not None else f.planned[1]
-            nxt = min((g.started_at if g.started_at is not None else g.planned[0] for g in faults[j + 1:]
-                       if (g.started_at if g.started_at is not None else g.planned[0]) > started), default=math.inf)
-            back = (metrics.back_within(self.times, exceeds, self.complete, healed, nxt)
-                    if math.isfinite(healed) else None)
-            out.append({"index": f.index, "kind": f.kind, "robots": f.robots, "what": f.text,
-                        "started_at": round(started, 3),
-                        "healed_at": round(healed, 3) if math.isfinite(healed) else None,
-                        "back_within_tolerance_at": None if back is None else round(back, 3),
-                        "recovery_s": None if back is None else round(back - healed, 3),
-                        "times_from_launcher": bool(f.seen)})
-        return out
-
-    def reconfiguration_report(self) -> list[dict]:
-        """Each reconfiguration: when it applied, and when the fleet was within tolerance of the new
-        formation (up to the next one, the next fault's start, or the end); time_to_formation_s is
-        the difference."""
-        tol = self.s.spec.tolerances
-        exceeds = [p > tol.path or c > tol.coord for p, c in zip(self.path_max, self.coord_max, strict=True)]
-        forms = self.formations[1:]
-        starts = [f.started_at if f.started_at is not None else f.planned[0] for f in self.faults.values()]
-        out = []
-        for j, f in enumerate(forms):
-            applied = f.tick * self.period
-            until = min([forms[j + 1].tick * self.period] if j + 1 < len(forms) else [math.inf])
-            until = min([until, *(s for s in starts if s > applied)])
-            back = metrics.back_within(self.times, exceeds, self.complete, applied, until)
-            out.append({"seq": f.seq, "overrides": f.overrides, "what": f.what, "applied_at": round(applied, 3),
-                        "back_within_tolerance_at": None if back is None else round(back, 3),
-                        "time_to_formation_s": None if back is None else round(back - applied, 3),
-                        "robots_not_switched": sorted(f.not_switched)})
-        return out
-
     def summary(self, status: str = "completed") -> dict:
         s = self.s
         tol = s.spec.tolerances
@@ -448,8 +268,8 @@ class Observer:
             final_path, final_coord, final_speed, sim_time = math.nan, (math.nan,) * m, (math.nan,) * m, 0.0
         else:
             final_path = last.path_max
-            final_coord = tuple(_nanmax(c) for c in last.coord)
-            final_speed = tuple(_nanmax(c) for c in last.speed)
+            final_coord = tuple(nanmax(c) for c in last.coord)
+            final_speed = tuple(nanmax(c) for c in last.speed)
             sim_time = last.t
         extra = {}
         if s.leader is not None:
@@ -464,24 +284,18 @@ class Observer:
         return metrics.summary(
             scenario=s.name, mode="distributed", robots=s.count, sim_time=sim_time,
             path_error_max=final_path, coord_error_max=final_coord, speed_error_max=final_speed,
-            converged=metrics.converged_at(self.times, self.path_max, self.coord_max, tol.path, tol.coord,
-                                           self.complete) if self.times else None,
+            converged=self.series.converged_at(tol.path, tol.coord),
             tolerances=(tol.path, tol.coord),
             status=status,
-            messages=self.messages(),
+            messages=message_report(s, self.stats, self.validator.rejected),
             agents={"alive": len(self.alive), "restarts": sum(self.restarts.values()),
                     "restarted": {str(i): c for i, c in sorted(self.restarts.items())},
                     "reporting": len(last.states) if last else 0,
                     "holding": sorted(i for i, st in (last.states.items() if last else ()) if st.holding)},
-            samples={"total": len(self.times), "complete": sum(self.complete)},
-            faults=self.fault_report(),
-            reconfigurations=self.reconfiguration_report(),
+            samples={"total": len(self.series), "complete": sum(map(self.series.complete, range(len(self.series))))},
+            faults=fault_report(s, self.faults, self.series),
+            reconfigurations=reconfiguration_report(s, self.formations, self.faults, self.series),
             events=[{"t": round(t, 3), "level": lv, "text": tx} for t, lv, tx in self.events[-200:]],
             **extra)
 
 
-def _quantiles(hist: list[int], quantile=protocol.histogram_quantile) -> dict:
-    def r(v):
-        return None if v is None else round(v, 3)
-
-    return {"p50": r(quantile(hist, 0.5)), "p99": r(quantile(hist, 0.99)), "count": sum(hist)}

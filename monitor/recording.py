@@ -10,10 +10,12 @@ Layout (entity paths), on the timeline ``sim_time``:
     errors/coord/w1 .. /wm  |w_k,i - w_k,j - Delta_k,ij|, one series per edge ("i-j", or "i->j" directed)
     errors/speed/w1 .. /wm  |w_k,i' - w_k*'|, one series per robot
     errors/leader           a pinned target: max_i |w1_i - w1*_i - w1_L(t)|
+    samples/reported        how many robots reported in the sample (complete: all of them)
     safety/min_distance     the closest two robots (m)
     log                     joins, losses, restarts, faults
 Each family is one multi-series call per sample (rerun's cost is per call: about 40 us).
 Headless by default: a .rrd file; ``spawn`` starts a viewer, ``serve`` a web viewer.
+monitor/series.py reads the error series back (``read``), as the monitor itself saw them.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from collections import deque
 import numpy as np
 
 from dgvf.core.backend import SCALAR, array_backend
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 
 PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
            (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
@@ -87,6 +89,7 @@ class Recording:
                     static=True)
         if s.leader is not None:
             rec.log("errors/leader", rr.SeriesLines(names=["max |w1_i - w1*_i - w1_L|"]), static=True)
+        rec.log("samples/reported", rr.SeriesLines(names=["robots reported"]), static=True)
         rec.log("safety/min_distance", rr.SeriesLines(names=["closest pair (m)"]), static=True)
         scale = max(1e-3, float(np.ptp(np.array([s.initial_state(i)[: s.n] for i in range(s.count)]))))
         self.radius = scale / 150.0
@@ -116,6 +119,7 @@ class Recording:
             rec.log(f"errors/speed/w{k + 1}", rr.Scalars(speed))
         if self.s.leader is not None:
             rec.log("errors/leader", rr.Scalars([sample.leader]))
+        rec.log("samples/reported", rr.Scalars([len(sample.states)]))
         if np.isfinite(sample.min_distance):
             rec.log("safety/min_distance", rr.Scalars([sample.min_distance]))
         ids = sorted(sample.states)

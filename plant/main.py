@@ -15,15 +15,14 @@ latency a robot shows is the scenario's, not the plant's own polling period.
 
 from __future__ import annotations
 
-import gc
 import math
 import sys
-import time
 from collections import Counter
 
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 from dgvf.runtime import protocol
-from dgvf.runtime.net import Stop, fetch_epoch, open_session
+from dgvf.runtime.clock import WALL, Grid
+from dgvf.runtime.net import Stop, serve
 from dgvf.runtime.robot_io import RobotIO
 
 from .robots import Fleet
@@ -43,88 +42,94 @@ def _quantile(counts: Counter, q: float) -> int:
     return max(counts)
 
 
-def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
-        parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None) -> int:
-    import zenoh
-    from zenoh.handlers import RingChannel
+class Plant:
+    """The plant's loop: ``attach`` to a transport, ``begin`` at the epoch, then ``wake`` at
+    every ``next_wake`` (dgvf.runtime.clock)."""
 
-    plant, safety = s.spec.plant, s.spec.safety
-    keys = protocol.Keys(s.name)
-    fleet = Fleet(s)
-    period = 1.0 / plant.pose_rate_hz
-    sensed_every = max(1, round(plant.pose_rate_hz / safety.sensed_rate_hz))
-    validator = protocol.Validator()
-    stop = Stop(parent_pid)
-    session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
-                           announce=log)
-    try:
-        io = [RobotIO(s, i) for i in range(s.count)]
-        drop = zenoh.CongestionControl.DROP
+    def __init__(self, s: Scenario, time_scale: float = 1.0, clock=WALL, say=log):
+        plant, safety = s.spec.plant, s.spec.safety
+        self.s, self.clock, self.time_scale, self.log = s, clock, time_scale, say
+        self.fleet = Fleet(s)
+        self.period = 1.0 / plant.pose_rate_hz
+        self.period_wall = self.period / time_scale
+        self.sensed_every = max(1, round(plant.pose_rate_hz / safety.sensed_rate_hz))
+        self.validator = protocol.Validator()
+        self.io = [RobotIO(s, i, clock=clock) for i in range(s.count)]
+        self.lead = 2 * self.period + s.spec.limits.clock_skew * time_scale
+        self.ages = Counter()        # commands by their age at arrival (sim ms)
+        self.missed = 0              # ticks the plant missed
+        self.closest = (math.inf, 0.0)   # (m, t): the closest two robots came, true positions, every tick
+
+    def attach(self, net) -> None:
         # not express: every robot's pose goes out at once, and batched they fit in one or two
         # batches of the link's queue instead of one batch each (dropped once the queue is full)
-        pose_pubs = [session.declare_publisher(r.pose_key, congestion_control=drop) for r in io]
-        sensed_pubs = [session.declare_publisher(r.sensed_key, congestion_control=drop) for r in io] \
-            if safety.distance > 0 else None
-        cmds = [session.declare_subscriber(r.cmd_key, RingChannel(8)) for r in io]
-        token = session.liveliness().declare_token(keys.alive("plant", "plant"))
-        if epoch is None:
-            epoch = fetch_epoch(session, keys.epoch, stop, log)
-            if epoch is None:
-                return 0
-        for r in io:
-            r.epoch, r.scale = epoch, time_scale
-        period_wall = period / time_scale
-        k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
-        log(f"{s.count} robots, poses at {plant.pose_rate_hz:g} Hz on {io[0].pose_key} ... "
-            f"({plant.format}), commands on {io[0].cmd_key} ..., latency {plant.latency_ms:g} ms")
-        gc.freeze()
-        lead = 2 * period + s.spec.limits.clock_skew * time_scale
-        t_prev = k * period
-        ages, missed = Counter(), 0   # commands by their age at arrival (sim ms), ticks the plant missed
-        closest = (math.inf, 0.0)    # (m, t): the closest two robots came, true positions, every tick
-        while stop.wait_until(epoch + k * period_wall):
-            behind = time.time() - (epoch + k * period_wall)
-            if behind > period_wall:  # missed ticks: integrate over them, publish the present
-                k += int(behind / period_wall)
-                missed += int(behind / period_wall)
-            t = k * period
-            for i, sub in enumerate(cmds):
-                while (sample := sub.try_recv()) is not None:
-                    cmd = io[i].decode_command(sample.payload.to_bytes(), validator, t)
-                    robot = fleet.robots[i]
-                    if cmd is None or cmd.t_sim > t + lead:
+        self.pose_pubs = [net.publisher(r.pose_key) for r in self.io]
+        self.sensed_pubs = [net.publisher(r.sensed_key) for r in self.io] if self.s.spec.safety.distance > 0 else None
+        self.cmds = [net.ring(r.cmd_key, 8) for r in self.io]
+        self.token = net.token(protocol.Keys(self.s.name).alive("plant", "plant"))
+
+    def begin(self, epoch: float) -> None:
+        for r in self.io:
+            r.epoch, r.scale = epoch, self.time_scale
+        self.grid = Grid(epoch, self.period_wall, self.clock.now())
+        self.t_prev = self.grid.k * self.period
+        plant = self.s.spec.plant
+        self.log(f"{self.s.count} robots, poses at {plant.pose_rate_hz:g} Hz on {self.io[0].pose_key} ... "
+            f"({plant.format}), commands on {self.io[0].cmd_key} ..., latency {plant.latency_ms:g} ms")
+
+    def next_wake(self) -> float:
+        return self.grid.deadline()
+
+    def wake(self) -> None:
+        """Take the commands, move every robot to now (over missed ticks too), publish the present."""
+        jump, _ = self.grid.arrive(self.clock.now())
+        self.missed += jump
+        k, fleet, io = self.grid.k, self.fleet, self.io
+        t = k * self.period
+        for i, ring in enumerate(self.cmds):
+            for payload in ring.payloads():
+                cmd = io[i].decode_command(payload, self.validator, t)
+                robot = fleet.robots[i]
+                if cmd is None or cmd.t_sim > t + self.lead:
+                    continue
+                if io[i].topics is None:  # stamped (a ROS 2 Twist is not): an older one is stale
+                    if cmd.t_sim < robot.last_stamp:
                         continue
-                    if io[i].topics is None:  # stamped (a ROS 2 Twist is not): an older one is stale
-                        if cmd.t_sim < robot.last_stamp:
-                            continue
-                        robot.last_stamp = cmd.t_sim
-                    # the latency counts from the command's own time, whatever this loop's rate:
-                    # a robot polled at 25 Hz must not add 40 ms of its own
-                    robot.command(min(cmd.t_sim, t), cmd.u)
-                    ages[round(1e3 * (t - cmd.t_sim))] += 1   # ms
-            fleet.step(t_prev, t - t_prev)
-            t_prev = t
-            closest = min(closest, (fleet.min_distance(), t))   # the truth the monitor's samples can miss
-            poses = [fleet.measured(i) for i in range(s.count)]
-            for i, (p, theta) in enumerate(poses):
-                pose_pubs[i].put(io[i].encode_pose(t, p, theta), attachment=io[i].attachment)
-            if sensed_pubs is not None and k % sensed_every == 0:
-                for i in range(s.count):
-                    msg = protocol.Sensed(protocol.VERSION, i, k, t, time.time(), fleet.sensed(i, poses),
-                                          fleet.own(i, poses))
-                    sensed_pubs[i].put(protocol.encode(msg))
-            k += 1
-        token.undeclare()
-        late = sum(r.late for r in fleet.robots)
-        superseded = sum(r.superseded for r in fleet.robots)
-        log(f"stopping ({stop.reason}); dropped commands: {dict(validator.rejected) or 'none'}; "
+                    robot.last_stamp = cmd.t_sim
+                # the latency counts from the command's own time, whatever this loop's rate:
+                # a robot polled at 25 Hz must not add 40 ms of its own
+                robot.command(min(cmd.t_sim, t), cmd.u)
+                self.ages[round(1e3 * (t - cmd.t_sim))] += 1   # ms
+        fleet.step(self.t_prev, t - self.t_prev)
+        self.t_prev = t
+        self.closest = min(self.closest, (fleet.min_distance(), t))   # the truth the monitor's samples can miss
+        poses = [fleet.measured(i) for i in range(self.s.count)]
+        for i, (p, theta) in enumerate(poses):
+            self.pose_pubs[i].put(io[i].encode_pose(t, p, theta), attachment=io[i].attachment)
+        if self.sensed_pubs is not None and k % self.sensed_every == 0:
+            now = self.clock.now()
+            for i in range(self.s.count):
+                msg = protocol.Sensed(protocol.VERSION, i, k, t, now, fleet.sensed(i, poses), fleet.own(i, poses))
+                self.sensed_pubs[i].put(protocol.encode(msg))
+        self.grid.k += 1
+
+    def report(self, reason: str) -> None:
+        robots, ages = self.fleet.robots, self.ages
+        late = sum(r.late for r in robots)
+        superseded = sum(r.superseded for r in robots)
+        self.log(f"stopping ({reason}); dropped commands: {dict(self.validator.rejected) or 'none'}; "
             f"{late} came after the moment they were to act, {superseded} never acted (a newer one was due); "
-            f"watchdog stops: {sum(r.watchdog for r in fleet.robots)}; ticks missed: {missed}")
-        log(f"closest pair (true positions, every tick): {closest[0]:.4f} m at t = {closest[1]:.2f} s "
-            f"(safety distance {safety.distance:g} m)")
+            f"watchdog stops: {sum(r.watchdog for r in robots)}; ticks missed: {self.missed}")
+        self.log(f"closest pair (true positions, every tick): {self.closest[0]:.4f} m at t = {self.closest[1]:.2f} s "
+            f"(safety distance {self.s.spec.safety.distance:g} m)")
         if ages:
-            log(f"command age at arrival (sim ms): p50 {_quantile(ages, 0.5)}, p99 {_quantile(ages, 0.99)}, "
+            self.log(f"command age at arrival (sim ms): p50 {_quantile(ages, 0.5)}, p99 {_quantile(ages, 0.99)}, "
                 f"max {max(ages)}")
-        return 0
-    finally:
-        session.close()
+
+
+def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
+        parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None) -> int:
+    plant, stop = Plant(s, time_scale), Stop(parent_pid)
+    if serve(plant, connect, epoch, protocol.Keys(s.name).epoch, stop, credentials, zenoh_config, log):
+        plant.report(stop.reason)
+    return 0

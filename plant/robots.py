@@ -19,7 +19,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from dgvf.core.kinematics import move, saturate
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 
 
 @dataclass

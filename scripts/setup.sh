@@ -1,5 +1,10 @@
 #!/usr/bin/env bash
-# Create ./.venv (Python >= 3.11) and install dgvf with its test tools. Idempotent.
+# Create ./.venv (Python >= 3.11) and install dgvf with its test tools, at the versions of
+# requirements.lock (exact versions and hashes: the tests check numbers bit for bit where numpy
+# and libm allow it, and a new release of a dependency must not change what they check).
+# Idempotent. After changing a dependency in pyproject.toml, write the lock again with
+#     uv pip compile pyproject.toml --extra test --generate-hashes --python-version 3.11 \
+#         --python-platform x86_64-manylinux_2_28 -o requirements.lock
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON="${PYTHON:-python3}"
@@ -7,5 +12,6 @@ if [ ! -x .venv/bin/python ]; then
     "$PYTHON" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
+.venv/bin/python -m pip install --quiet --require-hashes -r requirements.lock
 # PYTHONWARNINGS: setuptools warns about every editable install with a package-dir map
-PYTHONWARNINGS=ignore .venv/bin/python -m pip install --quiet -e ".[test]"
+PYTHONWARNINGS=ignore .venv/bin/python -m pip install --quiet --no-deps -e .

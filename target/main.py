@@ -1,81 +1,80 @@
 """`dgvf target --scenario S`: publishes the target's pose at the scenario's rate.
 
 Samples are taken at k / rate_hz of simulated time on the shared clock, with the scenario's
-seeded measurement noise: the same stream the simulator feeds its robots.
+seeded measurement noise: the same stream the simulator feeds its robots. A pinned target is
+also the virtual leader of the w1 consensus: it publishes its own path parameter w1_L(t) too.
 """
 
 from __future__ import annotations
 
-import gc
-import math
 import random
 import sys
-import time
 
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 from dgvf.runtime import protocol
-from dgvf.runtime.net import Stop, fetch_epoch, open_session
+from dgvf.runtime.clock import WALL, Grid
+from dgvf.runtime.net import Stop, serve
+
+
+def say(text: str) -> None:
+    print(f"target: {text}", file=sys.stderr, flush=True)
+
+
+class Target:
+    """The target's loop: ``attach`` to a transport, ``begin`` at the epoch, then ``wake`` at
+    every ``next_wake`` (dgvf.runtime.clock)."""
+
+    def __init__(self, s: Scenario, time_scale: float = 1.0, clock=WALL):
+        self.s, self.clock = s, clock
+        self.spec = spec = s.spec.target
+        self.motion = s.target_motion
+        self.leader = s.leader
+        self.period = 1.0 / spec.rate_hz
+        self.period_wall = self.period / time_scale
+        self.noise = random.Random(f"{s.spec.seed}/target/noise")
+        self.inc = protocol.new_incarnation()
+        self.seq = 0
+
+    def attach(self, net) -> None:
+        keys = protocol.Keys(self.s.name)
+        self.pub = net.publisher(keys.pose(self.spec.name), realtime=True, express=True)
+        self.leader_pub = None if self.leader is None else net.publisher(keys.leader(self.spec.name),
+                                                                          realtime=True, express=True)
+        self.token = net.token(keys.alive("target", self.spec.name))
+
+    def begin(self, epoch: float) -> None:
+        self.grid = Grid(epoch, self.period_wall, self.clock.now())
+        self._draw(self.grid.k)  # the noise stream is sequential in k: skip the samples before a late start
+
+    def _draw(self, ticks: int) -> None:
+        if self.spec.noise_std > 0:
+            for _ in range(ticks * self.s.n):
+                self.noise.gauss(0.0, self.spec.noise_std)
+
+    def next_wake(self) -> float:
+        return self.grid.deadline()
+
+    def wake(self) -> None:
+        jump, _ = self.grid.arrive(self.clock.now())
+        self._draw(jump)  # what cannot be sent in time is skipped, keeping the noise stream
+        t = self.grid.k * self.period
+        p = self.motion.position(t)
+        if self.spec.noise_std > 0:
+            p = tuple(c + self.noise.gauss(0.0, self.spec.noise_std) for c in p)
+        now = self.clock.now()
+        self.pub.put(protocol.encode(protocol.Pose(protocol.VERSION, self.inc, self.seq, t, now, list(p))))
+        if self.leader_pub is not None:
+            self.leader_pub.put(protocol.encode(protocol.Leader(protocol.VERSION, self.inc, self.seq, t, now,
+                                                                [self.leader.parameter(t)])))
+        self.seq += 1
+        self.grid.k += 1
 
 
 def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
         parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None) -> int:
-    spec = s.spec.target
-    if spec is None:
-        print(f"target: {s.name} has no [target] section", file=sys.stderr)
+    if s.spec.target is None:
+        say(f"{s.name} has no [target] section")
         return 2
-    import zenoh
-
-    keys = protocol.Keys(s.name)
-    motion = s.target_motion
-    period = 1.0 / spec.rate_hz
-    period_wall = period / time_scale
-    noise = random.Random(f"{s.spec.seed}/target/noise")
-    stop = Stop(parent_pid)
-    inc = protocol.new_incarnation()
-    seq = 0
-
-    def say(text):
-        print(f"target: {text}", file=sys.stderr, flush=True)
-
-    session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
-                           announce=say)
-    try:
-        pub = session.declare_publisher(keys.pose(spec.name), congestion_control=zenoh.CongestionControl.DROP,
-                                        priority=zenoh.Priority.REAL_TIME, express=True)
-        # A pinned target is also the virtual leader of the w1 consensus: it publishes its own
-        # path parameter w1_L(t) = start + rate t for the robots that hear it.
-        leader = s.leader
-        leader_pub = None if leader is None else session.declare_publisher(
-            keys.leader(spec.name), congestion_control=zenoh.CongestionControl.DROP,
-            priority=zenoh.Priority.REAL_TIME, express=True)
-        token = session.liveliness().declare_token(keys.alive("target", spec.name))
-        if epoch is None:
-            epoch = fetch_epoch(session, keys.epoch, stop, say)
-            if epoch is None:
-                return 0
-        k = max(0, math.ceil((time.time() - epoch) / period_wall - 1e-9))
-        # The noise stream is sequential in k: draw (and drop) the samples before a late start.
-        for _ in range(k * s.n if spec.noise_std > 0 else 0):
-            noise.gauss(0.0, spec.noise_std)
-        gc.freeze()  # start-up objects never die
-        while stop.wait_until(epoch + k * period_wall):
-            behind = time.time() - (epoch + k * period_wall)
-            if behind > period_wall:  # skip what cannot be sent in time, keeping the noise stream
-                jump = int(behind / period_wall)
-                for _ in range(jump * s.n if spec.noise_std > 0 else 0):
-                    noise.gauss(0.0, spec.noise_std)
-                k += jump
-            t = k * period
-            p = motion.position(t)
-            if spec.noise_std > 0:
-                p = tuple(c + noise.gauss(0.0, spec.noise_std) for c in p)
-            pub.put(protocol.encode(protocol.Pose(protocol.VERSION, inc, seq, t, time.time(), list(p))))
-            if leader_pub is not None:
-                leader_pub.put(protocol.encode(protocol.Leader(protocol.VERSION, inc, seq, t, time.time(),
-                                                               [leader.parameter(t)])))
-            seq += 1
-            k += 1
-        token.undeclare()
-        return 0
-    finally:
-        session.close()
+    serve(Target(s, time_scale), connect, epoch, protocol.Keys(s.name).epoch, Stop(parent_pid), credentials,
+          zenoh_config, say)
+    return 0

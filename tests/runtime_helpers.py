@@ -15,10 +15,10 @@ from dgvf.runtime.harness import (  # noqa: F401 (for tests)
     DGVF,
     LiveRun,
     ask_epoch,
-    errors_from_recording,
     wait_sim,
     wait_until,
 )
+from dgvf.runtime.net import free_port  # noqa: F401 (for tests)
 
 
 def run_env() -> dict:

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from dgvf.core.limits import Limits, derive
-from dgvf.core.scenario.build import builtin_names, load
+from dgvf.core.scenario import builtin_names, load
 from dgvf.runtime.admission import CoordAdmission, PoseAdmission
 from dgvf.runtime.protocol import Coord, Pose
 
@@ -99,12 +99,11 @@ def test_derived_limits_hold_the_whole_run_of_every_built_in_scenario(name):
     """The bounds must never bind in a run the scenario describes: checked on `dgvf sim`'s
     trajectory (positions, and every coordinate's deviation and rate)."""
     import numpy as np
+    from simcache import simulated
 
-    from dgvf.core.sim import simulate
-
-    s = load(name, ["duration=20"])
+    s = load(name)
     lim = derive(s)
-    result = simulate(s, full_record=True)
+    result = simulated(name)
     P = result.positions
     lo, hi = (np.array(c) for c in lim.workspace)
     reach = lim.orbit_reach + 1.0

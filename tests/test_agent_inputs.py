@@ -11,18 +11,18 @@ import math
 import os
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dgvf.agent.main import Agent
 from dgvf.core.safety import horizon
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 from dgvf.runtime import protocol as P
 
-#: sequences per scenario: hypothesis draws a few hundred values for each, about 5 s apiece on
-#: these machines (bench/fuzz.py runs more)
+#: sequences per scenario (bench/fuzz.py runs more)
 EXAMPLES = int(os.environ.get("DGVF_AGENT_FUZZ_EXAMPLES", "15"))
 WALL0 = 1.7e9
+SENSED_EVERY = 4   # ticks between two views of the sensor (its rate is below the tick rate)
 
 anything = st.floats(allow_nan=True, allow_infinity=True)
 plausible = st.floats(min_value=-50.0, max_value=50.0)
@@ -46,8 +46,11 @@ def pose(draw, t: float, n: int):
 
 @st.composite
 def arrivals(draw, agent: Agent, ticks: int):
-    """What arrives before each tick. One composite draw for the whole run: hypothesis keeps a
-    timing entry per interactive draw, and reports over thousands of them take minutes."""
+    """What arrives before each tick: up to four messages on the agent's own keys, and for an
+    external plant now and then a pose of its robot and a view of its sensor (which sees at its
+    own, lower rate). A sequence stays well inside hypothesis's entropy budget (BUFFER_SIZE
+    choices): over it, an example is thrown away and drawn again, which is what made this test
+    take seconds per sequence."""
     n = agent.n
     out = []
     for k in range(ticks):
@@ -63,8 +66,10 @@ def arrivals(draw, agent: Agent, ticks: int):
             elif agent.target_admission is not None:
                 msgs.append(("pose", None, draw(pose(t, n))))
         if agent.robot is not None:  # an external plant: the robot's pose and sensor
-            msgs.append(("robot_pose", None, draw(robot_pose(agent.i, t, n))))
-            msgs.append(("sensed", None, draw(sensed(agent.i, t, n))))
+            if draw(st.booleans()):
+                msgs.append(("robot_pose", None, draw(robot_pose(agent.i, t, n))))
+            if k % SENSED_EVERY == 0:
+                msgs.append(("sensed", None, draw(sensed(agent.i, t, n))))
         out.append(msgs)
     return out
 
@@ -106,7 +111,7 @@ def robot_pose(draw, i: int, t: float, n: int):
 def sensed(draw, i: int, t: float, n: int):
     size = draw(st.sampled_from([n + 1, 2 * n + 2]))   # positions and headings, or also velocities
     values = st.one_of(plausible, number)
-    others = draw(st.lists(st.lists(values, min_size=size, max_size=size), max_size=5))
+    others = draw(st.lists(st.lists(values, min_size=size, max_size=size), max_size=3))
     own = draw(st.one_of(st.just([]), st.lists(values, min_size=n + 2, max_size=n + 2)))   # the robot itself
     return P.encode(P.Sensed(P.VERSION, i, draw(counter), draw(st.one_of(st.just(t), number)), WALL0 + t, others,
                              own))
@@ -122,7 +127,7 @@ SCENARIOS = [("paper-experiment-circle", []), ("paper-enclosing", []),
 def test_no_input_ends_an_agent_or_moves_it_out_of_bounds(scenario, overrides):
     s = load(scenario, overrides)
 
-    @settings(max_examples=EXAMPLES, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+    @settings(max_examples=EXAMPLES, deadline=None, database=None)
     @given(st.data())
     def run(data):
         agent = Agent(s, 1, 1.0)

@@ -1,6 +1,6 @@
 import pytest
 
-from dgvf.core.scenario.build import builtin_names, load
+from dgvf.core.scenario import builtin_names, load
 from dgvf.core.scenario.check import analyse
 
 

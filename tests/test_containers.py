@@ -15,12 +15,13 @@ import subprocess
 import threading
 import tomllib
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from runtime_helpers import DGVF, processes_with, run_env, wait_until
 
-from dgvf.core.scenario.build import ScenarioError, load
+from dgvf.core.scenario import ScenarioError, load
 from dgvf.runtime.containers import chaos, compose, recovery
 from dgvf.runtime.containers import docker as dk
 from dgvf.runtime.containers import images as im
@@ -83,15 +84,28 @@ def test_one_site_has_a_router_barrier_target_monitor_and_an_agent_per_robot(tmp
         assert cmd[:3] == ["agent", "--scenario", "paper-experiment-circle"]
         assert cmd[cmd.index("--connect") + 1] == "tcp/router-a:7447" and cmd[-2:] == ["--id", str(i)]
         assert "--epoch" not in cmd  # the barrier gives the epoch
-    ok = subprocess.run(["docker-compose", "-f", str(path), "config", "-q"], capture_output=True, text=True) \
-        if _which("docker-compose") else None
+    tool = dk.compose_tool()
+    ok = subprocess.run([*tool, "-f", str(path), "config", "-q"], capture_output=True, text=True) if tool else None
     assert ok is None or ok.returncode == 0, ok.stderr
 
 
-def _which(name: str) -> bool:
-    import shutil
-
-    return shutil.which(name) is not None
+def test_the_compose_plugin_stands_in_where_docker_compose_is_missing(tmp_path, monkeypatch):
+    """docker-compose 1.29 where it is installed; else `docker compose` (v2) if docker has it."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    docker = bin_dir / "docker"
+    docker.write_text('#!/bin/sh\n[ "$1 $2" = "compose version" ] && echo "Docker Compose version v2.29.7" '
+                      '&& exit 0\nexit 1\n')
+    docker.chmod(0o755)
+    monkeypatch.setenv("PATH", str(bin_dir))
+    assert dk.compose_tool() == ["docker", "compose", "--ansi", "never"]
+    legacy = bin_dir / "docker-compose"
+    legacy.write_text("#!/bin/sh\nexit 0\n")
+    legacy.chmod(0o755)
+    assert dk.compose_tool() == ["docker-compose", "--no-ansi"]
+    legacy.unlink()
+    docker.write_text("#!/bin/sh\nexit 1\n")   # a docker without the plugin
+    assert dk.compose_tool() is None
 
 
 def test_two_sites_link_their_routers_and_each_robot_uses_its_own_sites_router(tmp_path):
@@ -150,8 +164,8 @@ def test_secure_every_service_mounts_only_its_own_key_and_every_endpoint_is_tls(
         sans = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
         assert sans.get_values_for_type(x509.DNSName) == [f"router-{site}"]  # the name clients dial
     assert "# A closed network: each service mounts the CA and its own key from ./credentials/." in path.read_text()
-    ok = subprocess.run(["docker-compose", "-f", str(path), "config", "-q"], capture_output=True, text=True) \
-        if _which("docker-compose") else None
+    tool = dk.compose_tool()
+    ok = subprocess.run([*tool, "-f", str(path), "config", "-q"], capture_output=True, text=True) if tool else None
     assert ok is None or ok.returncode == 0, ok.stderr
 
 
@@ -293,24 +307,6 @@ def test_container_requirements_pin_what_pyproject_pins():
                 assert pins.get(package) == line, f"deploy/{name}: {line}, pyproject.toml: {pins.get(package)}"
 
 
-# --- recovery --------------------------------------------------------------------------------
-
-def test_back_within_tolerance_is_the_first_complete_sample_after_the_heal_that_stays_within():
-    nan = math.nan
-    t = [float(k) for k in range(10)]
-    path = [[0.001, 0.001], [0.001, 0.001], [0.5, nan], [0.5, 0.3], [0.002, 0.001], [0.1, 0.001],
-            [0.001, nan], [0.001, 0.002], [nan, 0.001], [0.001, 0.001]]
-    coord = [[0.001]] * 10
-    s = recovery.Series(t, path, coord)
-    assert recovery.back_within(s, 3.0, 9.0, 5e-3, 1e-2) == 7.0  # 4 is within but 5 is not; 6 is incomplete
-    assert recovery.back_within(s, 3.0, 5.0, 5e-3, 1e-2) == 4.0  # the next fault's start is not in it
-    assert recovery.back_within(s, 3.0, 6.0, 5e-3, 1e-2) is None
-    assert recovery.back_within(s, 0.0, 1.0, 5e-3, 1e-2) == 0.0
-    s.coord[8] = [0.02]  # a reported coordination error out of tolerance resets it
-    assert recovery.back_within(s, 3.0, math.inf, 5e-3, 1e-2) == 9.0
-    assert s.peak(2.0, 3.0) == (0.5, 0.001)
-
-
 # --- with Docker -----------------------------------------------------------------------------
 
 @pytest.fixture(scope="session")
@@ -322,8 +318,10 @@ def docker_ready():
         pytest.fail(f"docker is here but not usable: {problem}")
 
 
-# The first test that needs the images pays for building them: minutes on a fresh machine.
-COLD = pytest.mark.timeout(2400)
+def docker_test(f):
+    """Containers in wall-clock time; the first test that needs the images pays for building them
+    (minutes on a fresh machine), hence the long timeout."""
+    return pytest.mark.fleet(pytest.mark.timeout(2400)(f))
 
 
 @pytest.fixture(scope="session")
@@ -332,7 +330,7 @@ def images(docker_ready):
     return im.ensure_images(lambda text: print(f"images: {text}", flush=True))
 
 
-@COLD
+@docker_test
 def test_the_robot_image_is_lean_and_the_monitor_image_records(images):
     sizes = {tag: dk.image_size(tag) / 1e6 for tag in (images.robot, images.monitor, images.router)}
     print(f"image sizes (MB): {sizes}")
@@ -387,7 +385,7 @@ def _udp(client: str, n: int) -> int:
     return int(_client(client, code))
 
 
-@COLD
+@docker_test
 def test_real_faults_on_real_containers(two_containers):
     server, client, net = two_containers
     assert wait_until(lambda: _client(client, TCP) == "ok", 20)
@@ -431,57 +429,22 @@ def _left(project: str) -> list[str]:
     return dk.ids("ps", labels) + dk.ids("network", labels)
 
 
-@pytest.fixture(scope="module")
-def two_site_run(images, tmp_path_factory):
-    """paper-experiment-circle over two sites (robots 0-2 | 3-4), 60 s, with its schedule: robot 2's
-    container killed at 15 s and started at 20 s; the inter-site link cut at 35 s and healed at 45 s."""
-    tmp = tmp_path_factory.mktemp("two-sites")
-    user = tmp / "circle.toml"
-    user.write_text(BUILTIN.read_text() + SCHEDULE)
-    out = tmp / "out"
-    env = run_env()
-    proc = subprocess.run([*DGVF, "up", str(user), "--sites", "2", "--out", str(out)], capture_output=True,
-                          text=True, env=env, timeout=600)
-    print(proc.stdout, proc.stderr[-4000:])
-    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
-    return proc, summary, out, _left(_project(proc.stderr)), processes_with(env)
+# The container run: two sites (robots 0-2 | 3-4), a closed network (--secure: the routers relay
+# through each other's access control), robot 2's container killed at 8 s and started at 11 s,
+# the link between the sites cut at 16 s and healed at 22 s.
+RUN_SCHEDULE = """
+[[faults.schedule]]
+kind = "kill"
+at = 8.0
+duration = 3.0
+robots = [2]
 
-
-@pytest.mark.slow
-@COLD
-def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(two_site_run):
-    proc, summary, out, _, _ = two_site_run
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert summary["robots"] == 5 and summary["containers"]["sites"] == {"a": [0, 1, 2], "b": [3, 4]}
-    assert summary["converged_at"] is not None, summary  # within tolerance at the end
-    applied = summary["containers"]["faults_applied"]
-    assert [(a["key"], a["heal"]) for a in applied] == [
-        ("faults.schedule[0]", False), ("faults.schedule[0]", True),
-        ("faults.schedule[1]", False), ("faults.schedule[1]", True)]
-    for a, t in zip(applied, (15.0, 20.0, 35.0, 45.0), strict=True):
-        assert t <= a["t"] < t + 1.0, applied
-    assert summary["containers"]["exited_early"] == []
-    assert summary["agents"]["restarts"] >= 1  # robot 2 came back
-    # the faults are in the data: robot 2 sent nothing while killed; site b reached no one while cut off
-    series = recovery.read(out / "recording.rrd")
-    assert recovery.back_within(series, 0.0, 15.0, 5e-3, 1e-2) is not None  # converged before the kill
-    killed = [series.path[k][2] for k, t in enumerate(series.t) if 17.0 <= t <= 19.5]
-    assert killed and all(math.isnan(v) for v in killed), killed
-    cut = [series.path[k][3:] for k, t in enumerate(series.t) if 37.0 <= t <= 44.5]
-    assert cut and all(math.isnan(v) for row in cut for v in row), cut
-    for r in summary["containers"]["recovery"]:
-        assert r["back_within_tolerance_at"] is not None, r
-        assert r["recovery_s"] < 12.0, r
-        assert f"{r['key']}: " in proc.stdout and "back within tolerance at t = " in proc.stdout
-    assert (out / "logs" / "agent-2.log").exists() and (out / "logs" / "router-b.log").exists()
-    assert list(out.parent.glob("out.partial-*")) == []
-
-
-@COLD
-def test_a_container_run_leaves_nothing_behind(two_site_run):
-    _, _, _, left, procs = two_site_run
-    assert left == [] and procs == []
-
+[[faults.schedule]]
+kind = "partition"
+at = 16.0
+duration = 6.0
+groups = [[0, 1, 2], [3, 4]]
+"""
 
 # A stranger on a site's network: the router is reachable, but neither plain TCP nor TLS without
 # a certificate of the swarm's CA gets a Zenoh session (mutual TLS), so it can publish nothing.
@@ -511,15 +474,29 @@ for endpoint, tls in (("tcp/router-a:7447", None), ("tls/router-a:7447", ca), ("
 """
 
 
+@dataclass
+class ContainerRun:
+    code: int
+    stdout: str
+    stderr: str
+    summary: dict
+    out: Path
+    stranger: subprocess.CompletedProcess | None
+    left: list[str]          # containers and networks of the run still there
+    processes: list[int]     # processes of the run still there
+
+
 @pytest.fixture(scope="module")
-def secure_run(images, tmp_path_factory):
-    """paper-experiment-circle, --secure over two sites (the routers relay through each other's
-    access control), 30 s; while it runs, a container of no service tries site a's router (STRANGER)."""
-    tmp = tmp_path_factory.mktemp("secure")
+def container_run(images, tmp_path_factory) -> ContainerRun:
+    """paper-experiment-circle for 32 s in containers with RUN_SCHEDULE, over two sites, --secure;
+    while it runs, a container of no service tries site a's router (STRANGER)."""
+    tmp = tmp_path_factory.mktemp("containers")
+    user = tmp / "circle.toml"
+    user.write_text(BUILTIN.read_text() + RUN_SCHEDULE)
     out = tmp / "out"
     env = run_env()
-    up = subprocess.Popen([*DGVF, "up", "paper-experiment-circle", "--secure", "--sites", "2", "--duration", "30",
-                           "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    up = subprocess.Popen([*DGVF, "up", str(user), "--secure", "--sites", "2", "--duration", "32", "--out", str(out)],
+                          env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     err: list[str] = []
     reader = threading.Thread(target=lambda: err.extend(up.stderr), daemon=True)
     reader.start()
@@ -547,30 +524,54 @@ def secure_run(images, tmp_path_factory):
     print(stdout, stderr[-4000:])
     summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
     left = _left(_project(stderr)) + dk.ids("ps", {"dgvf.test": label.split("=")[1]})
-    return up.returncode, stderr, summary, stranger, left, processes_with(env)
+    return ContainerRun(up.returncode, stdout, stderr, summary, out, stranger, left, processes_with(env))
 
 
-@pytest.mark.slow
-@COLD
-def test_a_closed_network_in_containers_converges_and_refuses_a_stranger(secure_run):
-    code, stderr, summary, stranger, _, _ = secure_run
-    assert code == 0, stderr[-3000:]
-    assert summary["converged_at"] is not None, summary
-    assert summary["containers"]["sites"] == {"a": [0, 1, 2], "b": [3, 4]}
+@docker_test
+def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(container_run):
+    run = container_run
+    summary = run.summary
+    assert run.code == 0, run.stderr[-3000:]
+    assert summary["robots"] == 5 and summary["containers"]["sites"] == {"a": [0, 1, 2], "b": [3, 4]}
+    assert summary["converged_at"] is not None, summary  # within tolerance at the end
+    applied = summary["containers"]["faults_applied"]
+    assert [(a["key"], a["heal"]) for a in applied] == [
+        ("faults.schedule[0]", False), ("faults.schedule[0]", True),
+        ("faults.schedule[1]", False), ("faults.schedule[1]", True)]
+    for a, t in zip(applied, (8.0, 11.0, 16.0, 22.0), strict=True):
+        assert t <= a["t"] < t + 1.0, applied
     assert summary["containers"]["exited_early"] == [] and summary["agents"]["reporting"] == 5
+    assert summary["agents"]["restarts"] >= 1  # robot 2 came back
+    # the faults are in the data: robot 2 sent nothing while killed; site b reached no one while cut off
+    series = recovery.read(run.out / "recording.rrd")
+    assert recovery.back_within(series, 0.0, 8.0, 5e-3, 1e-2) is not None  # converged before the kill
+    killed = [series.path[k][2] for k, t in enumerate(series.t) if 9.5 <= t <= 10.5]
+    assert killed and all(math.isnan(v) for v in killed), killed
+    cut = [series.path[k][3:] for k, t in enumerate(series.t) if 17.5 <= t <= 21.5]
+    assert cut and all(math.isnan(v) for row in cut for v in row), cut
+    for r in summary["containers"]["recovery"]:
+        assert r["back_within_tolerance_at"] is not None, r
+        assert r["recovery_s"] < 10.0, r
+        assert f"{r['key']}: " in run.stdout and "back within tolerance at t = " in run.stdout
+    assert (run.out / "logs" / "agent-2.log").exists() and (run.out / "logs" / "router-b.log").exists()
+    assert list(run.out.parent.glob("out.partial-*")) == []
+
+
+@docker_test
+def test_a_closed_network_in_containers_refuses_a_stranger(container_run):
+    stranger = container_run.stranger
     assert stranger.stdout.split("\n")[:4] == ["reachable", "tcp/router-a:7447 refused", "tls/router-a:7447 refused",
                                                 "tls/router-a:7447 connected"], (stranger.stdout, stranger.stderr)
-    assert summary["messages"]["rejected"] == 0  # the commander's junk on agent 0's key never reached anyone
+    # the commander's junk on agent 0's key never reached anyone
+    assert container_run.summary["messages"]["rejected"] == 0
 
 
-@COLD
-def test_a_closed_network_in_containers_leaves_nothing_behind(secure_run):
-    *_, left, procs = secure_run
-    assert left == [] and procs == []
+@docker_test
+def test_a_container_run_leaves_nothing_behind(container_run):
+    assert container_run.left == [] and container_run.processes == []
 
 
-@pytest.mark.slow
-@COLD
+@docker_test
 def test_ctrl_c_removes_everything_and_keeps_the_last_complete_results(images, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -599,8 +600,7 @@ def test_ctrl_c_removes_everything_and_keeps_the_last_complete_results(images, t
     assert wait_until(lambda: processes_with(env) == [], 10), processes_with(env)
 
 
-@pytest.mark.slow
-@COLD
+@docker_test
 def test_a_failed_start_removes_everything_and_says_why(images, tmp_path):
     env = run_env()
     proc = subprocess.run([*DGVF, "up", "paper-experiment-circle", "--out", str(tmp_path / "out"),

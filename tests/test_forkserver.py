@@ -16,7 +16,7 @@ from runtime_helpers import processes_with, run_env, wait_until
 from dgvf.runtime.forkserver import ForkServer, become_subreaper
 from dgvf.runtime.supervisor import Supervisor
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.fleet   # processes and a subreaper: with the other process tests
 
 
 @pytest.fixture(autouse=True)

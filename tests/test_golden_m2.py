@@ -4,11 +4,15 @@ tests/golden/m2*.json were written by tests/golden/record_m2.py on the code of c
 behaviours only), one file per kind of machine: a different libm or SIMD kernel changes the last
 bits of sin and cos. The test takes the recording whose ``fingerprint`` (a digest of a few
 transcendental functions) is this machine's, and then every float must be equal, bit for bit:
-the generalised code keeps the arithmetic order of m = 2. On a machine with no recording the
-scalar building blocks (single evaluations) are compared to a tolerance, and the runs are skipped
-with the reason: adaptive steps amplify last-bit differences, and the recorded transients under
-the old error control (relative to |phi|) then differ by percents, which no tolerance can tell
-from a real change. To record a machine (a few minutes):
+the generalised code keeps the arithmetic order of m = 2.
+
+On a machine with no recording of its own, every number is compared instead with the recordings
+to a stated tolerance: SPREAD times the spread the recorded machines show among themselves at that
+number, plus 1e-9 relative (the array digests, which only bits can match, are left out). Where the
+recorded machines agree to the last bits (most cases) that is a tight check; where adaptive steps
+amplify last-bit differences (paper-circumnavigation's transients under the old error control
+differ by percents between two libms) it is as loose as the machines are. To record a machine
+(a few minutes):
 
     git worktree add /tmp/m2 688599b && cd /tmp/m2 && PYTHONPATH=. python tests/golden/record_m2.py
     cp /tmp/m2/tests/golden/m2.json tests/golden/m2-FP.json   # FP: its "fingerprint"'s first 12 digits
@@ -28,6 +32,7 @@ FINGERPRINT = rec.fingerprint()
 _ours = [d for d in RECORDINGS if d["fingerprint"] == FINGERPRINT]
 SAME_MACHINE = bool(_ours)
 DATA = _ours[0] if _ours else RECORDINGS[0]
+SPREAD = 10.0
 #: built-ins whose defaults changed since the recording, and the keys that restore the recorded
 #: behaviour: paper-enclosing's target is pinned now (the paper's unpinned DGVF is the
 #: recording), and the fast orbits are recorded at 40 Hz for smooth figures (record times are
@@ -41,62 +46,93 @@ RESTORE = {"paper-enclosing": ["target.leader=false", "integration.record_hz=10"
 OLD_INTEGRATION = ["integration.accuracy=final", "integration.atol=1e-6", "integration.rtol=1e-2"]
 
 
-def assert_same(ours, recorded, what):
-    ours, recorded = np.asarray(ours, dtype=float), np.asarray(recorded, dtype=float)
+def recorded(kind: str, case: dict) -> list[dict]:
+    """The case as every recording has it (the same scenario, overrides and duration)."""
+    key = (case["scenario"], case["overrides"], case["duration"])
+    return [c for d in RECORDINGS for c in d[kind] if (c["scenario"], c["overrides"], c["duration"]) == key]
+
+
+def assert_same(ours, values: list, what: str) -> None:
+    """Bit for bit with this machine's recording; else within SPREAD x the recordings' spread."""
+    ours = np.asarray(ours, dtype=float)
     if SAME_MACHINE:
-        same = ours.shape == recorded.shape and np.array_equal(ours, recorded)
-        assert same, f"{what}: differs from the two-behaviour recording"
-    else:
-        assert np.allclose(ours, recorded, rtol=1e-6, atol=1e-9), f"{what} (other libm: to 1e-6)"
+        mine = np.asarray(values[0], dtype=float)
+        assert ours.shape == mine.shape and np.array_equal(ours, mine), f"{what}: differs from the recording"
+        return
+    arrays = [np.asarray(v, dtype=float) for v in values]
+    ref = arrays[0]
+    spread = np.max([np.abs(a - ref) for a in arrays], axis=0)
+    tol = SPREAD * spread + 1e-9 * (1.0 + np.abs(ref))
+    assert ours.shape == ref.shape and np.all(np.abs(ours - ref) <= tol), \
+        f"{what}: {ours} against {ref} (tolerance {tol}: no recording of this machine's libm)"
 
 
-def require_recording():
-    if not SAME_MACHINE:
-        pytest.skip(f"no recording of whole runs for this machine's libm (fingerprint "
-                    f"{FINGERPRINT[:12]}): see this file's docstring to record one")
-
-
-def compare_summaries(ours: dict, recorded: dict, what: str):
-    for key, value in recorded.items():
+def compare_summaries(ours: dict, recorded: list[dict], what: str) -> None:
+    for key, value in recorded[0].items():
+        values = [r[key] for r in recorded]
         if isinstance(value, dict):
-            compare_summaries(ours[key], value, f"{what}.{key}")
-        elif isinstance(value, float) or (isinstance(value, list) and value
-                                          and isinstance(value[0], float)):
-            assert_same(ours[key], value, f"{what}.{key}")
-        else:  # runs are compared only where recorded (require_recording): counts too
+            compare_summaries(ours[key], values, f"{what}.{key}")
+        elif isinstance(value, float | int) and not isinstance(value, bool) and not SAME_MACHINE:
+            assert_same(ours[key], values, f"{what}.{key}")   # counts too: steps differ with the bits
+        elif isinstance(value, float) or (isinstance(value, list) and value and isinstance(value[0], float)):
+            assert_same(ours[key], values, f"{what}.{key}")
+        else:
             assert ours[key] == value, f"{what}.{key}: {ours[key]!r} != {value!r}"
 
 
-def check_sim_case(case):
-    require_recording()
+def check_sim_case(kind: str, case: dict) -> None:
+    cases = [case, *[c for c in recorded(kind, case) if c is not case]] if SAME_MACHINE else recorded(kind, case)
     overrides = OLD_INTEGRATION + RESTORE.get(case["scenario"], []) + case["overrides"]
     ours = rec.sim_case(case["scenario"], overrides, case["duration"])
     what = f"{case['scenario']} {case['overrides']}"
-    compare_summaries(ours["summary"], case["summary"], what)
-    assert_same(ours["final_state"], case["final_state"], f"{what}: final state")
-    assert ours["digests"] == case["digests"], f"{what}: recorded errors or trajectories differ"
+    compare_summaries(ours["summary"], [c["summary"] for c in cases], what)
+    assert_same(ours["final_state"], [c["final_state"] for c in cases], f"{what}: final state")
+    if SAME_MACHINE:
+        assert ours["digests"] == case["digests"], f"{what}: recorded errors or trajectories differ"
 
 
 @pytest.mark.parametrize("case", DATA["fast"], ids=lambda c: f"{c['scenario']}{c['overrides']}")
 def test_short_runs_are_bit_for_bit(case):
-    check_sim_case(case)
+    check_sim_case("fast", case)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("case", DATA["full"], ids=lambda c: f"{c['scenario']}{c['overrides']}")
 def test_whole_runs_are_bit_for_bit(case):
-    check_sim_case(case)
+    check_sim_case("full", case)
 
 
 def test_scalar_building_blocks_are_bit_for_bit():
     """Field, rates, the split and Dormand-Prince steps and the robot process's fused step."""
     ours = rec.scalar_cases()
     assert len(ours) == len(DATA["scalar"])
+
+    def flat(v):
+        return np.concatenate([np.ravel(np.asarray(x, dtype=float)) for x in (v if isinstance(v, list) else [v])])
+
+    others = [d for d in RECORDINGS if d is not DATA]
     for j, (a, b) in enumerate(zip(ours, DATA["scalar"], strict=True)):
         assert a.keys() == b.keys()
         for key in b:
-            flat_a = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in
-                                     (a[key] if isinstance(a[key], list) else [a[key]])])
-            flat_b = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in
-                                     (b[key] if isinstance(b[key], list) else [b[key]])])
-            assert_same(flat_a, flat_b, f"scalar case {j}: {key}")
+            assert_same(flat(a[key]), [flat(b[key]), *(flat(d["scalar"][j][key]) for d in others)],
+                        f"scalar case {j}: {key}")
+
+
+def test_without_a_recording_of_its_own_a_machine_still_finds_a_real_change(monkeypatch):
+    """The tolerance a machine without its recording uses: the recorded machines' spread. Where
+    they agree to the last bits, a change in the sixth digit fails it; where they do not, it is
+    as loose as they are, and no looser."""
+    import test_golden_m2 as me
+
+    monkeypatch.setattr(me, "SAME_MACHINE", False)
+    case = next(c for c in DATA["fast"] if c["scenario"] == "paper-experiment-circle" and not c["overrides"])
+    values = [c["final_state"] for c in recorded("fast", case)]
+    assert len(values) == len(RECORDINGS) >= 2
+    me.assert_same(values[0], values, "the recording itself")
+    with pytest.raises(AssertionError):
+        me.assert_same(np.asarray(values[0]) * (1 + 1e-6), values, "a change in the sixth digit")
+    wild = next(c for c in DATA["fast"] if c["scenario"] == "paper-circumnavigation" and not c["overrides"])
+    values = [np.asarray(c["final_state"]) for c in recorded("fast", wild)]
+    spread = np.max([np.abs(v - values[0]) for v in values], axis=0)
+    me.assert_same(values[0] + 5 * spread, values, "within the spread")
+    with pytest.raises(AssertionError):
+        me.assert_same(values[0] + 20 * spread + 1e-3, values, "beyond it")

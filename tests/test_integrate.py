@@ -86,9 +86,7 @@ WAVE = Lissajous((0.0, 0.0, 3.0), (0.0, 0.0, 1.0))  # a vertical wave (0, 0, 3 s
 
 
 @pytest.mark.parametrize("model, m", [
-    ("single_integrator", 2), ("unicycle", 2),
-    pytest.param("single_integrator", 3, marks=pytest.mark.slow),
-    pytest.param("unicycle", 3, marks=pytest.mark.slow)])
+    ("single_integrator", 2), ("unicycle", 2), ("single_integrator", 3), ("unicycle", 3)])
 def test_adaptive_stepper_matches_a_tight_reference(model, m):
     """From 20 m off the path, the adaptive run ends where a fixed tiny-step run ends."""
     if model == "unicycle":

@@ -7,7 +7,7 @@ import pytest
 
 from dgvf.core.curves import Circle
 from dgvf.core.motion import PathMotion, RandomWalkMotion, ReplayMotion, WaypointsMotion
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 
 
 def test_waypoints_at_constant_speed_and_looping():

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 from dgvf.plant.robots import Fleet, Robot
 
 

@@ -4,10 +4,10 @@ import colorsys
 
 import numpy as np
 import pytest
+from simcache import simulated, until
 
 from dgvf.core import plots
-from dgvf.core.scenario.build import load
-from dgvf.core.sim import simulate
+from dgvf.core.scenario import load
 
 
 def hue(c):
@@ -30,7 +30,7 @@ def test_one_colour_per_robot_in_shades_of_a_hue_per_group():
 
 
 def test_formed_orbits_one_per_distinct_centre():
-    r = simulate(load("table1-case3"), duration=30.0)
+    r = until(simulated("table1-case3"), 30.0)
     orbits = plots.formed_orbits(r, merge=0.01)
     assert [g.name for g, _, _ in orbits] == ["lead", "middle", "rear"]
     centres = np.array([c for _, c, _ in orbits])
@@ -43,7 +43,7 @@ def test_formed_orbits_one_per_distinct_centre():
 
 @pytest.mark.parametrize("name, cut", [("paper-enclosing", True), ("table1-case1", False)])
 def test_trajectories_stop_once_an_orbit_only_repeats(name, cut):
-    r = simulate(load(name), duration=30.0)
+    r = until(simulated(name), 30.0)
     j = plots.draw_window(r)
     assert (j < len(r.times) - 1) == cut
     if cut:  # the robots are on their paths by then
@@ -51,7 +51,7 @@ def test_trajectories_stop_once_an_orbit_only_repeats(name, cut):
 
 
 def test_the_figures_of_a_3d_run_with_three_behaviours(tmp_path):
-    r = simulate(load("enclosing-wave"), duration=15.0)
+    r = until(simulated("enclosing-wave"), 15.0)
     paths = plots.write_all(r, tmp_path)
     assert [p.name for p in paths] == ["trajectories.png", "final.png", "errors.png"]
     for p in paths:

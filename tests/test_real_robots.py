@@ -1,40 +1,58 @@
 """The real-robot shape with real processes: agents that only read poses and send commands.
 
 The plant (`dgvf plant`) stands in for the robots and the motion-capture system; in the blackout
-test this file is the motion-capture system itself, so that it can stop publishing poses.
+test this file is the motion-capture system itself, so that it can stop publishing poses. The
+safety filter in a fleet (two robots head-on, with and without it) is checked in lock step
+(tests/test_lockstep_robots.py), and poses and commands in ROS 2 layouts through a closed network
+with the secure fleet of tests/test_reliability.py.
 """
 
 from __future__ import annotations
 
-import itertools
 import socket
 import time
 
+import pytest
 import zenoh
-from runtime_helpers import LiveRun, Processes, processes_with, run_env, wait_until
+from runtime_helpers import LiveRun, Processes, free_port, processes_with, run_env, wait_until
 from zenoh.handlers import FifoChannel
 
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 from dgvf.runtime import protocol as P
 from dgvf.runtime.net import open_session
 
+pytestmark = pytest.mark.fleet
 CIRCLE = "paper-experiment-circle"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+#: the share of the second half's samples (15 to 30 s) that must be within tolerance: over 240 seeds
+#: in lock step and 10 real runs the least was 0.87 (bench/plant_convergence.py; docs/real-robots.md)
+SHARE_WITHIN = 0.75
+
+
+def true_closest(plant_log: str) -> float:
+    """The closest two robots came, true positions at every plant tick (from `dgvf plant`'s log)."""
+    line = next(x for x in plant_log.splitlines() if "closest pair (true positions" in x)
+    return float(line.split("):", 1)[1].split()[0])
 
 
 def test_the_experiment_converges_with_an_external_plant(tmp_path):
     """paper-experiment-circle with `dgvf plant` as the robots: 30 ms actuation latency, 5 mm pose
-    noise, the CBF filter on; the fleet converges and no two robots come closer than the distance.
-    The path error is measured on the noisy poses, so it is judged at 30 mm (6 sigma: the worst of
-    five robots over every sample of the run; the scenario's 5 mm is below that noise floor).
-    D = 0.02 m keeps the unicycles' lookahead points 0.12 m apart, inside the formation's closest
-    approach (0.14 m): with D = 0.05 m (0.15 m) the filter bends two robots round each other there
-    by 30 to 45 mm now and then, so converged_at depends on when the run ends (docs/real-robots.md)."""
+    noise, the CBF filter on (D = 0.02 m). The path error is measured on the noisy poses, so it is
+    judged at 30 mm (6 sigma).
+
+    What is asserted is what was measured to hold, not one draw of converged_at: near the
+    formation's closest approach the filter bends two robots round each other by up to a few
+    centimetres now and then, at times set by the noise and the processes' timing, so converged_at
+    (the first time after which every sample stays within tolerance) falls anywhere from 4 s to
+    the end, and 2 % of seeded runs end just outside. Instead: most of the second half's samples
+    within tolerance, and never two robots closer than D in their true positions (the monitor's
+    samples carry the pose noise, so their closest pair can read a centimetre short).
+    tests/test_lockstep_robots.py checks the same in lock step."""
+    import numpy as np
+
+    from dgvf.monitor.series import read
+
     env = run_env()
     with LiveRun([CIRCLE, "--plant", "external", "--duration", "30", "--set", "plant.latency_ms=30",
                   "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03",
@@ -42,11 +60,12 @@ def test_the_experiment_converges_with_an_external_plant(tmp_path):
         code, summary, _ = run.wait(180)
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
-    # the filter is active (it changed about 800 of the 4 500 agent ticks in three runs, all of
-    # which converged at 4.6 s, as without the filter)
-    assert summary["converged_at"] is not None and summary["converged_at"] < 20.0, summary
-    assert summary["messages"]["safety_filter"]["ticks_changed"] > 0
-    assert summary["safety"]["violations"] == 0 and summary["safety"]["min_distance"] >= 0.02
+    tol = summary["tolerances"]
+    series = read(tmp_path / "recording.rrd")
+    t, ok = np.array(series.t), np.array(series.within(tol["path"], tol["coord"], complete=False))
+    assert ok[t >= 15.0].mean() >= SHARE_WITHIN, (ok[t >= 15.0].mean(), series.maxima()[1])
+    assert summary["messages"]["safety_filter"]["ticks_changed"] > 0   # the filter is active
+    assert true_closest((tmp_path / "logs" / "plant.log").read_text()) >= 0.02
     assert summary["safety"]["stopped_at_the_end"] == []
     assert processes_with(env) == []
 
@@ -118,54 +137,4 @@ def test_a_pose_blackout_stops_the_robot_and_the_telemetry_says_so(tmp_path):
             session.close()
     finally:
         procs.stop()
-    assert processes_with(env) == []
-
-
-def test_two_robots_sent_head_on_never_come_closer_than_the_safety_distance(tmp_path):
-    """safety-head-on: two unicycles go round one circle in opposite directions and meet head-on
-    at t = 5.2 s and 15.7 s. Every pose `dgvf plant` publishes (100 Hz, no noise: the robots'
-    true positions) is read off the network: the centres never come closer than D = 0.1 m, and
-    the robots pass each other (each goes on round the circle in its own direction)."""
-    import math
-
-    env = run_env()
-    with LiveRun(["safety-head-on", "--duration", "20"], tmp_path, env) as run:
-        session = open_session("client", [run.endpoint()])
-        try:
-            subs = [session.declare_subscriber(P.Keys("safety-head-on").robot_pose(i), FifoChannel(100000))
-                    for i in range(2)]
-            code, summary, _ = run.wait(180)
-            validator = P.Validator()
-            tracks = []
-            for i, sub in enumerate(subs):
-                poses = (validator.robot_pose(bytes(m.payload), i, 2) for m in iter(sub.try_recv, None))
-                tracks.append({p.t_sim: p.p for p in poses if p is not None})
-        finally:
-            session.close()
-    assert code == 0, (tmp_path / "launcher.err").read_text()
-    common = sorted(set(tracks[0]) & set(tracks[1]))
-    assert len(common) > 1500 and common[-1] > 19.0      # 100 Hz for 20 s, both meetings seen
-    closest = min(math.dist(tracks[0][t], tracks[1][t]) for t in common)
-    assert closest >= 0.1, closest
-    assert summary["safety"]["violations"] == 0 and summary["messages"]["safety_filter"]["ticks_changed"] > 0
-
-    def turned(track):  # the angle swept around the centre, unwrapped
-        angles = [math.atan2(track[t][1], track[t][0]) for t in common]
-        return sum(math.remainder(b - a, 2 * math.pi) for a, b in itertools.pairwise(angles))
-    # nominally 0.3 rad/s for 20 s = 6 rad: past both meetings (at pi/2 and 3 pi/2 from the start)
-    assert turned(tracks[0]) > 3 * math.pi / 2 + 0.5 and turned(tracks[1]) < -(3 * math.pi / 2 + 0.5)
-    assert processes_with(env) == []
-
-
-def test_a_closed_network_carries_the_ros2_layouts(tmp_path):
-    """`--secure` with plant.format = rmw_zenoh: poses and commands travel on the ROS 2 topics'
-    keys, outside dgvf/<swarm>/**, and the generated access control lets exactly those through
-    (a denied pose would leave every robot stopped)."""
-    env = run_env()
-    with LiveRun([CIRCLE, "--plant", "external", "--secure", "--duration", "15", "--set", "plant.format=rmw_zenoh"],
-                 tmp_path, env) as run:
-        code, summary, _ = run.wait(180)
-    assert code == 0, (tmp_path / "launcher.err").read_text()
-    assert summary["status"] == "completed" and summary["safety"]["stopped_at_the_end"] == []
-    assert summary["converged_at"] is not None, summary["final"]
     assert processes_with(env) == []

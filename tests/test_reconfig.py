@@ -12,7 +12,7 @@ import msgspec
 import pytest
 
 from dgvf.agent.main import Agent
-from dgvf.core.scenario.build import ScenarioError, load
+from dgvf.core.scenario import ScenarioError, load
 from dgvf.core.scenario.live import check_live, merge
 from dgvf.monitor.observer import Observer
 from dgvf.runtime import protocol as P

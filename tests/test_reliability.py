@@ -9,55 +9,49 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from runtime_helpers import (
     LiveRun,
     Processes,
     ask_epoch,
-    errors_from_recording,
+    free_port,
     processes_with,
     run_env,
     wait_sim,
     wait_until,
 )
 
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
+from dgvf.monitor.series import read
 from dgvf.runtime.net import open_session
 from dgvf.runtime.redteam import NOT_A_TIME, Attacker, far_future_epoch
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.fleet
 CIRCLE = "paper-experiment-circle"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_attacks_on_a_running_fleet_are_counted_and_leave_it_within_tolerance(tmp_path):
     """Absurd values and times from the future (which no check lets through), a mirrored lie
     and a flood of 1e5 junk messages, on a fleet without credentials: no agent dies; the first
     two change nothing, and after the other two the fleet is back within tolerance."""
-    import numpy as np
-
     s = load(CIRCLE)
     env = run_env()
-    with LiveRun([CIRCLE, "--duration", "42"], tmp_path, env) as run:
+    with LiveRun([CIRCLE, "--duration", "32"], tmp_path, env) as run:
         session = open_session("client", [run.endpoint()])
         try:
             epoch = ask_epoch(session, s.name)
             att = Attacker(session, s.name, epoch)
             w2 = s.w2_ref[2]
-            wait_sim(epoch, 8.0)
+            wait_sim(epoch, 6.0)
             att.absurd_coord(2, count=10, value=1e308, gap=0.05)  # one a tick: the rings keep them all
             att.pose("target", [1e308, 1e308], count=10, gap=0.05)
-            wait_sim(epoch, 11.0)
+            wait_sim(epoch, 8.0)
             att.future_coord(2, [0.0, w2 + s.spec.speeds.w2 * 1e6], t_sim=1e6)
             att.pose("target", list(s.target_motion.position(1e6)), t_sim=1e6)
-            wait_sim(epoch, 15.0)
-            att.mirror(2, (0.0, 1.0), duration=5.0)
-            wait_sim(epoch, 28.0)
+            wait_sim(epoch, 10.0)
+            att.mirror(2, (0.0, 1.0), duration=4.0)
+            wait_sim(epoch, 21.0)
             flood_s = att.flood(2, count=100_000)
             att.close()
         finally:
@@ -76,16 +70,16 @@ def test_attacks_on_a_running_fleet_are_counted_and_leave_it_within_tolerance(tm
     others = {k: v for k, v in m["links"].items() if not k.startswith("2->")}
     assert max(v["latency_ms"]["p99"] for v in others.values()) < 100.0, others
     tol = summary["tolerances"]
-    t, path, coord = errors_from_recording(tmp_path / "recording.rrd")
+    t, path, coord = (np.array(v) for v in read(tmp_path / "recording.rrd").maxima())
     ok = (path <= tol["path"]) & (coord <= tol["coord"])
 
     def within(a, b):
         return bool(ok[(t >= a) & (t < b)].all())
 
-    assert within(7.0, 15.0)                      # converged; absurd values and future times change nothing
-    assert within(25.0, 28.0)                     # back within tolerance within 5 s of the mirror's end
-    assert within(28.0 + flood_s + 5.0, 42.0)     # and of the flood's
-    assert flood_s < 8.0 and np.isfinite(path[-1])
+    assert within(5.5, 10.0)                      # converged; absurd values and future times change nothing
+    assert within(19.0, 21.0)                     # back within tolerance within 5 s of the mirror's end
+    assert within(21.0 + flood_s + 5.0, 32.0)     # and of the flood's
+    assert flood_s < 5.0 and np.isfinite(path[-1])
     assert processes_with(env) == []
 
 
@@ -123,73 +117,51 @@ def test_start_signals_that_are_not_a_time_are_ignored(tmp_path):
 
 
 SCHEDULE = ("faults.schedule=["
-            "{kind='kill', at=8.0, duration=3.0, robots=[2]},"
-            "{kind='pause', at=20.0, duration=5.0, robots=[4]},"
-            "{kind='router_restart', at=33.0, duration=3.0},"
-            "{kind='target_blackout', at=45.0, duration=5.0}]")
+            "{kind='kill', at=7.0, duration=3.0, robots=[2]},"
+            "{kind='pause', at=15.0, duration=4.0, robots=[4]},"
+            "{kind='partition', at=24.0, duration=4.0, groups=[[0,1],[2,3,4]]},"
+            "{kind='router_restart', at=32.0, duration=3.0},"
+            "{kind='target_blackout', at=41.0, duration=4.0}]")
 
 
 def test_scheduled_faults_heal_and_the_fleet_is_back_within_tolerance(tmp_path):
+    """Real signals on real processes (kill -9, SIGSTOP and SIGCONT, the router killed and started
+    again), a partition and a blackout of the target: each heals, the fleet is back within
+    tolerance, and the killed robot resumes where it was (tests/test_lockstep_faults.py has the
+    same kinds in lock step)."""
     env = run_env()
-    with LiveRun([CIRCLE, "--duration", "60", "--set", SCHEDULE], tmp_path, env) as run:
+    with LiveRun([CIRCLE, "--duration", "52", "--set", SCHEDULE], tmp_path, env) as run:
         code, summary, _ = run.wait(240)
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
     faults = {f["kind"]: f for f in summary["faults"]}
-    assert set(faults) == {"kill", "pause", "router_restart", "target_blackout"}
+    assert set(faults) == {"kill", "pause", "partition", "router_restart", "target_blackout"}
     log2 = (tmp_path / "logs" / "agent-2.log").read_text()
     for f in faults.values():
         why = json.dumps({"fault": f, "agents": summary["agents"], "final": summary.get("final")}) + "\n" + log2
         assert f["times_from_launcher"] and f["healed_at"] is not None, why
-        assert f["recovery_s"] is not None and f["recovery_s"] <= 10.0, why
+        assert f["recovery_s"] is not None and f["recovery_s"] <= 8.0, why
     # a router restart is not N agent restarts; the killed robot is the one restart
     assert summary["agents"]["restarts"] == 1 and summary["agents"]["restarted"] == {"2": 1}
     assert log2.count("running as pid") == 2 and "resumed at x = (" in log2  # not from its start pose
     assert summary["messages"]["guard_events"] == 0
+    links = summary["messages"]["links"]
+    assert links["2->1"]["dropped_by_faults"] > 0 and links["1->0"]["dropped_by_faults"] == 0   # the cut
     # traffic flows again soon after the router's return: the first complete sample
-    t, path, _ = errors_from_recording(tmp_path / "recording.rrd")
+    t, path, _ = (np.array(v) for v in read(tmp_path / "recording.rrd").maxima())
     back = faults["router_restart"]["healed_at"]
-    import numpy as np
-
     reported = t[(t > back) & np.isfinite(path)]
     assert reported.size and reported[0] - back <= 1.5, reported[:3]
     assert processes_with(env) == []
 
 
-def test_a_partition_of_the_enclosing_fleet_heals(tmp_path):
-    """paper-enclosing's complete graph cut into two halves of five robots for 10 s."""
-    env = run_env()
-    cut = "faults.schedule=[{kind='partition', at=24.0, duration=10.0, groups=[[0,1,2,3,4],[5,6,7,8,9]]}]"
-    with LiveRun(["paper-enclosing", "--duration", "48", "--time-scale", "2", "--set", cut], tmp_path, env) as run:
-        code, summary, _ = run.wait(240)
-    assert code == 0, (tmp_path / "launcher.err").read_text()
-    (fault,) = summary["faults"]
-    assert fault["kind"] == "partition" and fault["healed_at"] == 34.0
-    assert fault["recovery_s"] is not None and fault["recovery_s"] <= 10.0, fault
-    links = summary["messages"]["links"]
-    crossing = [v for k, v in links.items() if (int(k.split("->")[0]) < 5) != (int(k.split("->")[1]) < 5)]
-    assert len(crossing) == 50
-    # the cut took every crossing message of its 10 s out of 48: a share of what the sender sent, not
-    # 10 s x 25 Hz, since a loaded machine skips ticks and then sends fewer
-    sent = {k: v["sent"] for k, v in summary["messages"]["agents"].items()}
-    for k, v in links.items():
-        src, dst = (int(i) for i in k.split("->"))
-        if (src < 5) != (dst < 5):
-            assert v["dropped_by_faults"] >= 0.7 * sent[str(src)] * 10 / 48, (k, v, sent[str(src)])
-        else:
-            assert v["dropped_by_faults"] == 0, (k, v)
-    assert all(v["received"] > v["dropped_by_faults"] for v in crossing)  # and they carry again
-    assert summary["final"]["path_error_max"] <= summary["tolerances"]["path"]
-    assert processes_with(env) == []
-
-
 def test_a_fleet_whose_robots_all_die_fails_and_says_so(tmp_path):
     env = run_env()
-    kill = "faults.schedule=[{kind='kill', at=8.0, robots=[0,1,2,3,4]}]"
-    with LiveRun([CIRCLE, "--duration", "14", "--set", kill], tmp_path, env) as run:
+    kill = "faults.schedule=[{kind='kill', at=6.0, robots=[0,1,2,3,4]}]"
+    with LiveRun([CIRCLE, "--duration", "9", "--set", kill], tmp_path, env) as run:
         code, summary, stdout = run.wait(120)
     assert code == 1 and summary["status"] == "failed"
-    assert summary["converged_at"] is None  # the fleet converged by 8 s, then nobody reported
+    assert summary["converged_at"] is None  # the fleet converged by 6 s, then nobody reported
     assert "not running at the end: agent-0, agent-1, agent-2, agent-3, agent-4" in summary["processes"]["died"]
     assert summary["samples"]["complete"] < summary["samples"]["total"]
     assert "failed" in stdout
@@ -198,11 +170,14 @@ def test_a_fleet_whose_robots_all_die_fails_and_says_so(tmp_path):
 
 def test_the_launcher_restarts_a_dead_agent_with_backoff(tmp_path):
     env = run_env()
-    with LiveRun([CIRCLE, "--duration", "24", "--restart", "on-failure"], tmp_path, env) as run:
+    with LiveRun([CIRCLE, "--duration", "16", "--restart", "on-failure"], tmp_path, env) as run:
         log = tmp_path / "logs" / "agent-2.log"
-        assert wait_until(lambda: log.exists() and "running as pid" in log.read_text(), 90)
+        session = open_session("client", [run.endpoint()])
+        try:
+            wait_sim(ask_epoch(session, CIRCLE), 3.0)   # the death happens mid-run
+        finally:
+            session.close()
         pid = int(log.read_text().split("running as pid ")[1].split()[0])
-        time.sleep(3.0)  # let it run a while: the death happens mid-run (nothing to wait on)
         subprocess.run(["kill", "-9", str(pid)], check=True)
         code, summary, _ = run.wait(120)
     assert code == 0 and summary["status"] == "completed"
@@ -210,62 +185,6 @@ def test_the_launcher_restarts_a_dead_agent_with_backoff(tmp_path):
     assert [h["event"] for h in history if h["process"] == "agent-2"] == ["died", "restarted"]
     assert summary["agents"]["restarted"] == {"2": 1} and summary["agents"]["reporting"] == 5
     assert summary["converged_at"] is not None
-    assert processes_with(env) == []
-
-
-def test_a_closed_network_refuses_strangers_and_forgers_and_the_fleet_converges(tmp_path):
-    """--secure: mutual TLS and access control from the scenario, on a real router."""
-    import zenoh
-
-    from dgvf.runtime import security
-
-    s = load(CIRCLE)
-    env = run_env()
-    run = LiveRun([CIRCLE, "--secure", "--duration", "24"], tmp_path, env)
-    creds = tmp_path / "credentials"
-    try:
-        endpoint = run.endpoint()
-        assert endpoint.startswith("tls/localhost:")
-
-        def client(identity: str | None, directory: Path = creds):
-            c = zenoh.Config()
-            c.insert_json5("mode", '"client"')
-            c.insert_json5("scouting/multicast/enabled", "false")
-            c.insert_json5("connect/endpoints", json.dumps([endpoint]))
-            if identity is not None:
-                c.insert_json5("transport/link/tls",
-                               json.dumps(security.Credentials(directory, identity).client_tls()))
-            return zenoh.open(c)
-
-        with pytest.raises(zenoh.ZError):
-            client(None)  # no certificate
-        foreign = tmp_path / "foreign"
-        security.make(s, foreign, ["localhost"], ["tls/127.0.0.1:1"])
-        with pytest.raises(zenoh.ZError):
-            client("agent-3", foreign)  # a certificate the swarm's CA did not sign
-        epoch = None
-        as3, as_monitor = client("agent-3"), client("monitor")
-        try:
-            epoch = ask_epoch(as3, s.name)
-            wait_sim(epoch, 8.0)
-            a3, am = Attacker(as3, s.name, epoch), Attacker(as_monitor, s.name, epoch)
-            for _ in range(5):
-                a3.absurd_coord(2, count=10)   # agent 3's identity on agent 2's key: the router drops it
-                am.absurd_coord(1, count=10)   # the monitor may not put at all
-                a3.absurd_coord(3, count=2)    # its own key: delivered, and refused by the receivers
-                time.sleep(0.5)
-        finally:
-            as3.close()
-            as_monitor.close()
-        code, summary, _ = run.wait(120)
-    finally:
-        run.stop()
-    assert code == 0 and summary["status"] == "completed", (tmp_path / "launcher.err").read_text()
-    assert summary["converged_at"] is not None
-    links = summary["messages"]["links"]
-    assert links["2->1"]["rejected"] == links["2->3"]["rejected"] == 0   # never reached anyone
-    assert links["1->0"]["rejected"] == links["1->2"]["rejected"] == 0
-    assert links["3->2"]["rejected"] >= 10 and links["3->4"]["rejected"] >= 10
     assert processes_with(env) == []
 
 
@@ -284,7 +203,7 @@ def test_dgvf_run_uses_an_existing_secured_router(tmp_path):
     try:
         procs.start(["router", "--config", str(creds / "router.json5")], tmp_path / "router.log")
         assert wait_until(lambda: socket.socket().connect_ex(("127.0.0.1", port)) == 0, 10)
-        proc, summary = dgvf_run([CIRCLE, "--duration", "14", "--router", f"tls/localhost:{port}",
+        proc, summary = dgvf_run([CIRCLE, "--duration", "8", "--router", f"tls/localhost:{port}",
                                   "--credentials", str(creds)], tmp_path / "run", env, timeout=180)
     finally:
         procs.stop()
@@ -306,96 +225,79 @@ def send_command(endpoint: str, *extra: str) -> float:
     return float(out.stdout.split("applies at t = ")[1].split()[0])
 
 
-def test_a_live_reconfiguration_reaches_the_new_formation_and_a_restarted_agent_learns_it(tmp_path):
-    """paper-experiment-circle from 5 evenly spaced robots to uneven spacing at t ~ 10 s, with
-    `dgvf command`: every agent switches at the same tick, the fleet is within tolerance of the
-    new offsets a few seconds later, and robot 2, killed at 20 s and started again at 22 s,
-    learns the new formation from the launcher (else the fleet would settle between the two)."""
-    import numpy as np
-
-    env = run_env()
-    kill = "faults.schedule=[{kind='kill', at=20.0, duration=2.0, robots=[2]}]"
-    with LiveRun([CIRCLE, "--duration", "36", "--set", kill], tmp_path, env) as run:
-        endpoint = run.endpoint()
-        session = open_session("client", [endpoint])
-        try:
-            epoch = ask_epoch(session, CIRCLE)
-        finally:
-            session.close()
-        wait_sim(epoch, 10.0)
-        t_apply = send_command(endpoint)
-        code, summary, stdout = run.wait(180)
-    assert code == 0 and summary["status"] == "completed", (tmp_path / "launcher.err").read_text()
-    [rc] = summary["reconfigurations"]
-    print(f"time to the new formation: {rc['time_to_formation_s']} s (applied at {rc['applied_at']} s)")
-    assert rc["seq"] == 1 and rc["overrides"] == [UNEVEN] and rc["robots_not_switched"] == []
-    assert abs(rc["applied_at"] - t_apply) < 1e-3 and 10.0 < t_apply < 12.5
-    assert rc["time_to_formation_s"] is not None and rc["time_to_formation_s"] < 8.0, rc
-    assert "reconfiguration 1 " in stdout
-    logs = {i: (tmp_path / "logs" / f"agent-{i}.log").read_text() for i in range(5)}
-    tick = round(t_apply * 30)
-    for log in logs.values():   # one tick for every robot
-        assert f"reconfiguration 1 applied at t = {t_apply:.3f} s (tick {tick})" in log, log
-    assert logs[2].count("running as pid") == 2 and logs[2].count("reconfiguration 1 applied") == 2
-    # errors against the offsets in force: the old ones before the switch, the new ones after
-    tol = summary["tolerances"]
-    t, path, coord = errors_from_recording(tmp_path / "recording.rrd")
-    ok = (path <= tol["path"]) & (coord <= tol["coord"])
-    before = ok[(t >= 7.0) & (t < t_apply)]                              # converged, evenly spaced:
-    assert before[-3:].all() and before.mean() >= 0.8, before            # (a sample may miss under load)
-    assert coord[(t >= t_apply) & (t < t_apply + 0.5)].min() > 0.1       # the references changed at once
-    held = ok | np.isnan(path) | np.isnan(coord)  # a sample with a report missing says nothing
-    assert held[(t >= rc["back_within_tolerance_at"]) & (t < 20.0)].all()  # the new formation, held
-    [fault] = summary["faults"]
-    assert fault["recovery_s"] is not None, fault                       # the restarted robot in it too
-    assert held[t >= fault["back_within_tolerance_at"]].all() and np.isfinite(coord[-1])
-    assert processes_with(env) == []
-
-
-def test_only_the_commander_may_reconfigure_a_closed_fleet(tmp_path):
-    """--secure: a valid reconfiguration put by agent 3's or the monitor's identity is dropped by
-    the router (no process hears it); the commander's is applied."""
+def test_a_closed_network_refuses_strangers_and_forgers_and_takes_the_commanders_reconfiguration(tmp_path):
+    """--secure: mutual TLS and access control from the scenario, on a real router, with the
+    robots behind `dgvf plant` in ROS 2 layouts (plant.format = rmw_zenoh: poses and commands on
+    the ROS 2 topics' keys, outside dgvf/<swarm>/**, which the generated access control must let
+    through, or every robot would stop). Strangers cannot connect; agent 3's identity cannot put
+    on another robot's key, the monitor's cannot put at all, and neither can reconfigure the
+    fleet (the router drops it: no process hears it); the commander's reconfiguration (`dgvf
+    command` with its credentials) is the fleet's first and reaches every robot.
+    tests/test_lockstep_faults.py checks the reconfiguration's arithmetic."""
     import zenoh
 
     from dgvf.runtime import protocol as P
     from dgvf.runtime import security
 
+    s = load(CIRCLE)
     env = run_env()
-    run = LiveRun([CIRCLE, "--secure", "--duration", "22"], tmp_path, env)
+    run = LiveRun([CIRCLE, "--secure", "--plant", "external", "--set", "plant.format=rmw_zenoh",
+                   "--duration", "24"], tmp_path, env)
     creds = tmp_path / "credentials"
     forged = "groups[0].w2_offset=[0.0, 0.3, 0.6, 0.9, 1.2]"
     try:
         endpoint = run.endpoint()
+        assert endpoint.startswith("tls/localhost:")
 
-        def client(identity: str):
+        def client(identity: str | None, directory: Path = creds):
             c = zenoh.Config()
             c.insert_json5("mode", '"client"')
             c.insert_json5("scouting/multicast/enabled", "false")
             c.insert_json5("connect/endpoints", json.dumps([endpoint]))
-            c.insert_json5("transport/link/tls", json.dumps(security.Credentials(creds, identity).client_tls()))
+            if identity is not None:
+                c.insert_json5("transport/link/tls",
+                               json.dumps(security.Credentials(directory, identity).client_tls()))
             return zenoh.open(c)
 
+        with pytest.raises(zenoh.ZError):
+            client(None)  # no certificate
+        foreign = tmp_path / "foreign"
+        security.make(s, foreign, ["localhost"], ["tls/127.0.0.1:1"])
+        with pytest.raises(zenoh.ZError):
+            client("agent-3", foreign)  # a certificate the swarm's CA did not sign
         as3, as_monitor = client("agent-3"), client("monitor")
         try:
-            epoch = ask_epoch(as3, CIRCLE)
-            wait_sim(epoch, 6.0)
+            epoch = ask_epoch(as3, s.name)
+            wait_sim(epoch, 5.0)
             for session in (as3, as_monitor):
                 msg = P.Reconfigure(P.VERSION, 1, (time.time() - epoch) + 1.0, time.time(), [forged])
                 session.put(P.Keys(CIRCLE).command, P.encode(msg))
                 session.declare_publisher(P.Keys(CIRCLE).command).put(P.encode(msg))
+            a3, am = Attacker(as3, s.name, epoch), Attacker(as_monitor, s.name, epoch)
+            for _ in range(5):
+                a3.absurd_coord(2, count=10)   # agent 3's identity on agent 2's key: the router drops it
+                am.absurd_coord(1, count=10)   # the monitor may not put at all
+                a3.absurd_coord(3, count=2)    # its own key: delivered, and refused by the receivers
+                time.sleep(0.5)
         finally:
             as3.close()
             as_monitor.close()
         wait_sim(epoch, 9.0)
         # the commander's is the fleet's first: the launcher never heard the forged ones
         t_apply = send_command(endpoint, "--credentials", str(creds))
-        code, summary, _ = run.wait(180)
+        code, summary, _ = run.wait(120)
     finally:
         run.stop()
     assert code == 0 and summary["status"] == "completed", (tmp_path / "launcher.err").read_text()
+    assert summary["safety"]["stopped_at_the_end"] == []    # the ROS 2 poses passed the access control
+    links = summary["messages"]["links"]
+    assert links["2->1"]["rejected"] == links["2->3"]["rejected"] == 0   # never reached anyone
+    assert links["1->0"]["rejected"] == links["1->2"]["rejected"] == 0
+    assert links["3->2"]["rejected"] >= 10 and links["3->4"]["rejected"] >= 10
     [rc] = summary["reconfigurations"]
     assert rc["overrides"] == [UNEVEN] and abs(rc["applied_at"] - t_apply) < 1e-3
     assert rc["robots_not_switched"] == [] and rc["time_to_formation_s"] is not None, rc
+    assert summary["converged_at"] is not None, summary["final"]
     for i in range(5):
         log = (tmp_path / "logs" / f"agent-{i}.log").read_text()
         assert log.count("admitted") == 1 and "refused a reconfiguration" not in log, log

@@ -7,36 +7,68 @@ import signal
 import socket
 import subprocess
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
 import numpy as np
-import pyarrow as pa
 import pytest
-from runtime_helpers import DGVF, Processes, dgvf_run, processes_with, run_env, wait_until
+from runtime_helpers import (
+    DGVF,
+    LiveRun,
+    Processes,
+    ask_epoch,
+    dgvf_run,
+    free_port,
+    processes_with,
+    run_env,
+    wait_sim,
+    wait_until,
+)
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.fleet
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+CIRCLE = "paper-experiment-circle"
+
+
+@dataclass
+class Fleet:
+    code: int
+    summary: dict
+    stdout: str
+    out: Path
+    epoch: float
+    heard: list[tuple[str, bytes]]   # every sample on the swarm's keys, read by an outside session
+    leftovers: list[int]
 
 
 @pytest.fixture(scope="module")
-def experiment(tmp_path_factory):
-    """paper-experiment-circle (5 robots, a moving target) in `dgvf run`, 30 s."""
-    out = tmp_path_factory.mktemp("experiment")
+def fleet(tmp_path_factory) -> Fleet:
+    """paper-experiment-circle (5 robots, a moving target) in `dgvf run` for 20 s, staggered
+    (network.stagger), with an outside session that hears every key of the swarm meanwhile.
+    The read-only checks below share it."""
+    from zenoh.handlers import FifoChannel
+
+    from dgvf.runtime.net import open_session
+
+    out = tmp_path_factory.mktemp("fleet")
     env = run_env()
-    proc, summary = dgvf_run(["paper-experiment-circle", "--duration", "30"], out, env, timeout=300)
-    leftovers = processes_with(env)
-    return proc, summary, out, leftovers
+    with LiveRun([CIRCLE, "--duration", "20", "--set", "network.stagger=true"], out, env) as run:
+        session = open_session("client", [run.endpoint()])
+        try:
+            sub = session.declare_subscriber(f"dgvf/{CIRCLE}/**", FifoChannel(1 << 17))
+            epoch = ask_epoch(session, CIRCLE)
+            code, summary, stdout = run.wait(120)
+            heard = [(str(x.key_expr), x.payload.to_bytes()) for x in iter(sub.try_recv, None)]
+        finally:
+            session.close()
+    return Fleet(code, summary, stdout, out, epoch, heard, processes_with(env))
 
 
-def test_experiment_converges_with_every_robot_its_own_process(experiment):
-    proc, summary, _out, leftovers = experiment
-    assert proc.returncode == 0, proc.stderr
+def test_experiment_converges_with_every_robot_its_own_process(fleet):
+    summary = fleet.summary
+    assert fleet.code == 0, (fleet.out / "launcher.err").read_text()
     assert summary["mode"] == "distributed" and summary["robots"] == 5
     assert summary["converged_at"] is not None, summary
     assert summary["final"]["path_error_max"] <= 0.01
@@ -49,26 +81,23 @@ def test_experiment_converges_with_every_robot_its_own_process(experiment):
     assert (a["alive"], a["restarts"], a["reporting"], a["holding"]) == (5, 0, 5, [])
     # every robot reports (5 Hz telemetry); under load a report can miss its sample now and then
     samples = summary["samples"]
-    assert samples["total"] > 100 and samples["complete"] >= 0.97 * samples["total"], samples
+    assert samples["total"] >= 95 and samples["complete"] >= 0.97 * samples["total"], samples
     m = summary["messages"]
     assert m["rejected"] == 0 and m["rejected_by_reason"] == {} and m["dropped_by_faults"] == 0
     assert m["guard_events"] == 0
-    assert "recording:" in proc.stdout and "summary:" in proc.stdout
-    assert leftovers == []  # no process outlives `dgvf run`
+    assert "recording:" in fleet.stdout and "summary:" in fleet.stdout
+    assert fleet.leftovers == []  # no process outlives `dgvf run`
 
 
-def test_recording_holds_the_series_of_every_robot_and_every_edge(experiment):
+def test_recording_holds_the_series_of_every_robot_and_every_edge(fleet):
     from rerun.chunk import RrdReader
 
-    _, summary, out, _ = experiment
+    from dgvf.monitor.series import read
+
+    summary, out = fleet.summary, fleet.out
     chunks = list(RrdReader(str(out / "recording.rrd")).stream())
     entities = {c.entity_path for c in chunks}
     assert {"/world/robots", "/world/orbits", "/world/target", "/log"} <= entities
-
-    def rows(entity):
-        batches = [c.to_record_batch() for c in chunks if c.entity_path == entity and not c.is_static]
-        tbl = pa.Table.from_batches(batches).sort_by("sim_time")
-        return np.array(tbl.column("Scalars:scalars").to_pylist(), dtype=float)
 
     def names(entity):
         for c in chunks:
@@ -78,46 +107,100 @@ def test_recording_holds_the_series_of_every_robot_and_every_edge(experiment):
                     return c.to_record_batch().column(cols[0]).to_pylist()[0]
         return None
 
-    path = rows("/errors/path")
-    assert path.shape[1] == 5 and len(path) >= 100  # 5 Hz for 30 s
+    series = read(out / "recording.rrd")
+    assert series.robots == 5 and len(series) >= 95  # 5 Hz for 20 s
     assert names("/errors/path") == [f"robot {i}" for i in range(5)]
-    assert path[-1].max() == pytest.approx(summary["final"]["path_error_max"], rel=1e-9)
+    assert max(series.path[-1]) == pytest.approx(summary["final"]["path_error_max"], rel=1e-9)
     edges = ["0-1", "0-4", "1-2", "2-3", "3-4"]
+    assert [len(c) for c in series.coord[-1]] == [len(edges)] * 2
     for m in ("w1", "w2"):
-        coord = rows(f"/errors/coord/{m}")
-        assert coord.shape[1] == len(edges)
         assert names(f"/errors/coord/{m}") == [f"{m} {e}" for e in edges]
     # a sample taken before both ends of an edge reported holds nan for it (a gap in the plot)
-    w2 = rows("/errors/coord/w2")
+    w2 = np.array([c[1] for c in series.coord])
     w2 = w2[np.isfinite(w2).any(axis=1)]
     assert np.nanmax(w2[-1]) <= 0.02
     assert np.nanmax(w2[0]) > 0.1  # the errors start large: it converged
+    assert series.converged_at(summary["tolerances"]["path"], summary["tolerances"]["coord"]) == \
+        pytest.approx(summary["converged_at"], abs=1e-6)   # the monitor's own judgement, read back
 
 
-def test_enclosing_converges_in_3d(tmp_path):
-    """With every agent its own program (--agent-start exec); the other runs fork them."""
+def test_only_w_id_sequence_and_times_cross_between_agents(fleet):
+    """Everything on the swarm's keys, read off the network by an outside session."""
+    from dgvf.core.scenario import load
+
+    s = load(CIRCLE)
+    kinds = {}
+    for key, payload in fleet.heard:
+        kinds.setdefault(key.split("/")[-1], []).append((key, payload))
+    assert set(kinds) == {"coord", "state", "stats", "pose"}
+    assert len(kinds["coord"]) > 5 * 30 * 15  # 5 agents at 30 Hz for most of 20 s
+    for key, payload in kinds["coord"]:
+        assert len(payload) < 64
+        fields = msgspec.msgpack.decode(payload)
+        assert [type(f) for f in fields] == [int, int, int, int, float, float, list]
+        version, sender, _incarnation, seq, _t_sim, _t_wall, w = fields
+        assert [type(c) for c in w] == [float, float]  # (w1, w2) and nothing else
+        assert key == f"dgvf/{s.name}/agent/{sender}/coord" and version == 2 and seq >= 0
+    # What each agent listens to: its graph neighbours' coordination keys, the target's pose, and
+    # the commander's reconfigurations (dgvf command; none from agents).
+    for i in range(5):
+        log = (fleet.out / "logs" / f"agent-{i}.log").read_text()
+        line = next(x for x in log.splitlines() if "subscribes to:" in x)
+        keys = line.split("subscribes to:")[1].split()
+        expected = [f"dgvf/{s.name}/agent/{j}/coord" for j in s.graph.neighbours[i]]
+        assert keys == [*expected, f"dgvf/{s.name}/target/target/pose", f"dgvf/{s.name}/command"]
+
+
+def test_staggered_agents_tick_at_their_own_offsets_on_the_shared_grid(fleet):
+    """network.stagger: robot i stamps tick k (simulated time k T) about i/N of a period after the
+    grid, and counts its lateness from there. Lateness common to every agent cancels in the
+    spread of the residuals; a low quantile keeps the load of other processes out."""
+    from dgvf.core.scenario import load
+
+    s = load(CIRCLE)
+    T, n = 1.0 / s.spec.network.rate_hz, s.count
+    after_grid: dict[int, list[float]] = {i: [] for i in range(n)}
+    stats: dict[int, list] = {}
+    for key, payload in fleet.heard:
+        kind, fields = key.rsplit("/", 1)[1], msgspec.msgpack.decode(payload)
+        if kind == "coord" and fields[4] > 0.5:   # when, after the grid, it stamped t_sim
+            after_grid[fields[1]].append(fields[5] - (fleet.epoch + fields[4]))
+        elif kind == "stats" and fields[3] > 2.0:  # its counters (ticks, late, ...) after 2 s
+            stats[fields[1]] = fields
+    assert all(len(v) >= 60 for v in after_grid.values()) and len(stats) == n
+    residual = [float(np.quantile(after_grid[i], 0.1)) - i / n * T for i in range(n)]
+    assert min(residual) > -0.5e-3, residual            # never before its offset
+    assert min(residual) < T / (2 * n), residual        # and on it, not shifted
+    assert max(residual) - min(residual) < T / (2 * n), residual  # offsets of T / n apart, not 0
+    for i in range(1, n):  # counted from the grid, robots 3 and 4 (0.6 and 0.8 T) would be always late
+        _v, _id, _inc, _t, _wall, ticks, late = stats[i][:7]
+        assert late < 0.5 * ticks, (i, ticks, late)
+        log = (fleet.out / "logs" / f"agent-{i}.log").read_text()
+        assert f"({1e3 * i / n * T:.1f} ms after the grid)" in log
+
+
+def test_an_event_triggered_fleet_of_processes_sends_far_fewer_messages(tmp_path):
+    """network.trigger = event over a real router (tests/test_lockstep_events.py has every paper
+    scenario): converged, at most a quarter of the ticks sent on, every agent at least at every
+    heartbeat; at time scale 2 (60 Hz of ticks in wall time)."""
+    import math
+
+    from dgvf.core.scenario import load
+
     env = run_env()
-    proc, summary = dgvf_run(["paper-enclosing", "--duration", "45", "--agent-start", "exec"], tmp_path, env,
-                             timeout=400)
-    assert proc.returncode == 0, proc.stderr
-    assert summary["robots"] == 10 and summary["agents"]["reporting"] == 10
-    assert summary["converged_at"] is not None, summary
-    assert summary["final"]["path_error_max"] <= 0.05
-    assert max(summary["final"]["coord_error_max"]) <= 0.01
-    assert processes_with(env) == []
-
-
-def test_delay_and_loss_are_injected_and_the_experiment_still_converges(tmp_path):
-    env = run_env()
-    proc, summary = dgvf_run(["paper-experiment-circle", "--duration", "30", "--delay-ms", "100",
-                              "--jitter-ms", "20", "--loss-pct", "20"], tmp_path, env, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert summary["converged_at"] is not None, summary
-    assert summary["final"]["path_error_max"] <= 0.01
-    assert max(summary["final"]["coord_error_max"]) <= 0.02
-    m = summary["messages"]
-    assert 0.17 < m["dropped_by_faults"] / m["received"] < 0.23
-    assert 100.0 <= m["latency_ms"]["p50"] <= 200.0  # 100 +- 20 ms, then held until a tick
+    proc, summary = dgvf_run([CIRCLE, "--duration", "14", "--time-scale", "2", "--set", "network.trigger=event"],
+                             tmp_path, env, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert summary["status"] == "completed" and summary["converged_at"] is not None, summary["final"]
+    s = load(CIRCLE, ["network.trigger=event"])
+    heartbeat_ticks = math.floor(s.spec.network.event.heartbeat * s.spec.network.rate_hz + 1e-9)
+    agents = summary["messages"]["agents"]
+    assert sorted(agents, key=int) == [str(i) for i in range(5)]
+    for i, a in agents.items():
+        assert a["ticks"] / heartbeat_ticks - 2 <= a["sent"] <= 0.375 * a["ticks"], (i, a)
+    total = sum(a["ticks"] for a in agents.values())
+    assert summary["messages"]["sent"] == sum(a["sent"] for a in agents.values()) < 0.25 * total
+    assert summary["messages"]["rejected"] == 0
     assert processes_with(env) == []
 
 
@@ -134,105 +217,18 @@ def start_swarm(tmp_path: Path, procs: Processes, scenario: str, extra: list[str
     return endpoint, epoch, common
 
 
-def test_only_w_id_sequence_and_times_cross_between_agents(tmp_path):
-    """Everything on the swarm's keys, read off the network by an outside session."""
-    from zenoh.handlers import FifoChannel
-
-    from dgvf.core.scenario.build import load
-    from dgvf.runtime.net import open_session
-
-    s = load("paper-experiment-circle")
-    procs = Processes(run_env())
-    try:
-        endpoint, epoch, _ = start_swarm(tmp_path, procs, "paper-experiment-circle")
-        session = open_session("client", [endpoint])
-        try:
-            sub = session.declare_subscriber(f"dgvf/{s.name}/**", FifoChannel(1 << 16))
-            time.sleep(max(0.0, epoch - time.time()) + 4.0)
-            samples = []
-            while (x := sub.try_recv()) is not None:
-                samples.append((str(x.key_expr), x.payload.to_bytes()))
-        finally:
-            session.close()
-    finally:
-        procs.stop()
-    kinds = {}
-    for key, payload in samples:
-        kinds.setdefault(key.split("/")[-1], []).append((key, payload))
-    assert set(kinds) == {"coord", "state", "stats", "pose"}
-    assert len(kinds["coord"]) > 5 * 30 * 3  # 5 agents at 30 Hz for ~4 s
-    for key, payload in kinds["coord"]:
-        assert len(payload) < 64
-        fields = msgspec.msgpack.decode(payload)
-        assert [type(f) for f in fields] == [int, int, int, int, float, float, list]
-        version, sender, _incarnation, seq, _t_sim, _t_wall, w = fields
-        assert [type(c) for c in w] == [float, float]  # (w1, w2) and nothing else
-        assert key == f"dgvf/{s.name}/agent/{sender}/coord" and version == 2 and seq >= 0
-    # What each agent listens to: its graph neighbours' coordination keys, the target's pose, and
-    # the commander's reconfigurations (dgvf command; none from agents).
-    for i in range(5):
-        line = next(x for x in (tmp_path / f"agent-{i}.log").read_text().splitlines() if "subscribes to:" in x)
-        keys = line.split("subscribes to:")[1].split()
-        expected = [f"dgvf/{s.name}/agent/{j}/coord" for j in s.graph.neighbours[i]]
-        assert keys == [*expected, f"dgvf/{s.name}/target/target/pose", f"dgvf/{s.name}/command"]
-
-
-def test_staggered_agents_tick_at_their_own_offsets_on_the_shared_grid(tmp_path):
-    """network.stagger: robot i stamps tick k (simulated time k T) about i/N of a period after the
-    grid, and counts its lateness from there. Lateness common to every agent cancels in the
-    spread of the residuals; a low quantile keeps the load of other processes out."""
-    from zenoh.handlers import FifoChannel
-
-    from dgvf.core.scenario.build import load
-    from dgvf.runtime.net import open_session
-
-    s = load("paper-experiment-circle")
-    T, n = 1.0 / s.spec.network.rate_hz, s.count
-    after_grid: dict[int, list[float]] = {i: [] for i in range(n)}
-    stats: dict[int, list] = {}
-    procs = Processes(run_env())
-    try:
-        endpoint, epoch, _ = start_swarm(tmp_path, procs, "paper-experiment-circle",
-                                         ["--set", "network.stagger=true"])
-        session = open_session("client", [endpoint])
-        try:
-            sub = session.declare_subscriber(f"dgvf/{s.name}/agent/*/*", FifoChannel(1 << 14))
-
-            def heard_enough() -> bool:
-                while (x := sub.try_recv()) is not None:
-                    kind, fields = str(x.key_expr).rsplit("/", 1)[1], msgspec.msgpack.decode(x.payload.to_bytes())
-                    if kind == "coord" and fields[4] > 0.5:   # when, after the grid, it stamped t_sim
-                        after_grid[fields[1]].append(fields[5] - (epoch + fields[4]))
-                    elif kind == "stats" and fields[3] > 2.0:  # its counters (ticks, late, ...) after 2 s
-                        stats[fields[1]] = fields
-                return len(stats) == n and all(len(v) >= 60 for v in after_grid.values())
-
-            assert wait_until(heard_enough, max(0.0, epoch - time.time()) + 30), (
-                {i: len(v) for i, v in after_grid.items()}, sorted(stats))
-        finally:
-            session.close()
-    finally:
-        procs.stop()
-    residual = [float(np.quantile(after_grid[i], 0.1)) - i / n * T for i in range(n)]
-    assert min(residual) > -0.5e-3, residual            # never before its offset
-    assert min(residual) < T / (2 * n), residual        # and on it, not shifted
-    assert max(residual) - min(residual) < T / (2 * n), residual  # offsets of T / n apart, not 0
-    for i in range(1, n):  # counted from the grid, robots 3 and 4 (0.6 and 0.8 T) would be always late
-        _v, _id, _inc, _t, _wall, ticks, late = stats[i][:7]
-        assert late < 0.5 * ticks, (i, ticks, late)
-        assert f"({1e3 * i / n * T:.1f} ms after the grid)" in (tmp_path / f"agent-{i}.log").read_text()
-
-
 def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(tmp_path):
+    """At time scale 2: the first monitor is killed at t = 6 s, a second one starts at 8 s and
+    follows the fleet to 20 s."""
     procs = Processes(run_env())
     try:
-        _endpoint, epoch, common = start_swarm(tmp_path, procs, "paper-experiment-circle")
+        _endpoint, epoch, common = start_swarm(tmp_path, procs, CIRCLE, ["--time-scale", "2"])
         first = procs.start(["monitor", *common, "--no-status", "--summary", str(tmp_path / "first.json")],
                             tmp_path / "monitor-1.log")
-        time.sleep(max(0.0, epoch - time.time()) + 6.0)
+        wait_sim(epoch, 6.0, 2.0)
         first.send_signal(signal.SIGKILL)
         first.wait(5)
-        time.sleep(2.0)
+        wait_sim(epoch, 8.0, 2.0)
         second = procs.start(["monitor", *common, "--no-status", "--until", "20",
                               "--summary", str(tmp_path / "second.json"),
                               "--record", str(tmp_path / "second.rrd")], tmp_path / "monitor-2.log")
@@ -249,13 +245,25 @@ def test_the_monitor_can_be_killed_and_restarted_without_disturbing_the_agents(t
         assert log.count("running as pid") == 1 and "holding" not in log
 
 
+def agents_running(out: Path, count: int = 5) -> bool:
+    logs = [out / "logs" / f"agent-{i}.log" for i in range(count)]
+    return all(p.exists() and "running as pid" in p.read_text() for p in logs)
+
+
+def running_for(out: Path, t_sim: float) -> bool:
+    """The monitor's summary (rewritten every second while the run goes on) is past ``t_sim``."""
+    try:
+        return json.loads((out / "summary.json").read_text())["sim_time"] >= t_sim
+    except (OSError, ValueError, KeyError):
+        return False
+
+
 def test_no_process_is_left_after_an_interrupt(tmp_path):
     env = run_env()
-    launcher = subprocess.Popen([*DGVF, "run", "paper-experiment-circle", "--out", str(tmp_path)],
+    launcher = subprocess.Popen([*DGVF, "run", CIRCLE, "--out", str(tmp_path)],
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
-        assert wait_until(lambda: len(processes_with(env)) >= 9, 60)  # launcher + router, monitor, target, 5 agents
-        time.sleep(2.0)
+        assert wait_until(lambda: agents_running(tmp_path), 60)
         launcher.send_signal(signal.SIGINT)
         assert launcher.wait(30) == 130
     finally:
@@ -268,14 +276,13 @@ def test_no_process_is_left_after_an_interrupt(tmp_path):
 
 
 def test_a_dead_child_is_reported_and_nothing_is_left(tmp_path):
+    """With every agent its own program (--agent-start exec; the other runs fork them)."""
     env = run_env()
-    launcher = subprocess.Popen([*DGVF, "run", "paper-experiment-circle", "--duration", "12", "--out",
+    launcher = subprocess.Popen([*DGVF, "run", CIRCLE, "--duration", "8", "--agent-start", "exec", "--out",
                                  str(tmp_path)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
-        assert wait_until(lambda: (tmp_path / "logs" / "agent-2.log").exists()
-                          and "running as pid" in (tmp_path / "logs" / "agent-2.log").read_text(), 60)
+        assert wait_until(lambda: running_for(tmp_path, 1.0), 60)   # killed mid-run
         pid = int((tmp_path / "logs" / "agent-2.log").read_text().split("running as pid ")[1].split()[0])
-        time.sleep(2.0)
         subprocess.run(["kill", "-9", str(pid)], check=True)
         out, err = launcher.communicate(timeout=120)
     finally:

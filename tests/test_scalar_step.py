@@ -120,7 +120,7 @@ def test_a_robot_process_path_never_imports_numpy():
     code = ("import sys\n"
             "from dgvf.core.field import coordination\n"
             "from dgvf.core.scalar_step import ScalarSplitStep\n"
-            "from dgvf.core.scenario.build import load\n"
+            "from dgvf.core.scenario import load\n"
             "s = load('enclosing-wave')\n"
             "step = ScalarSplitStep(s.robot_dynamics(3), s.references(3), 1e-6, 1e-2,\n"
             "                       leader_gain=s.leader_gain(3))\n"

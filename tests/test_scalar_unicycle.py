@@ -77,8 +77,8 @@ def test_it_is_for_unicycles_with_one_offset_per_behaviour():
 def test_a_unicycle_agent_integrates_with_the_fused_derivative():
     """paper-experiment-circle's robot process: its loop steps on the fused form, and its state
     after a second equals the model's integration of the same run to the step's tolerance."""
-    from dgvf.agent.plant import ClosedLoop
-    from dgvf.core.scenario.build import load
+    from dgvf.agent.loop import ClosedLoop
+    from dgvf.core.scenario import load
 
     s = load("paper-experiment-circle")
 

@@ -4,7 +4,7 @@ import textwrap
 
 import pytest
 
-from dgvf.core.scenario.build import ScenarioError, builtin_names, load
+from dgvf.core.scenario import ScenarioError, builtin_names, load
 from dgvf.core.sim import simulate
 
 GOOD = textwrap.dedent("""

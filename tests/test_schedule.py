@@ -2,7 +2,7 @@
 
 import pytest
 
-from dgvf.core.scenario.build import ScenarioError, load
+from dgvf.core.scenario import ScenarioError, load
 from dgvf.core.scenario.check import analyse
 from dgvf.runtime.schedule import LinkSchedule, cuts, target_cuts, windows
 

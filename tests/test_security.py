@@ -6,7 +6,7 @@ import json
 from cryptography import x509
 from cryptography.x509.oid import NameOID
 
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 from dgvf.runtime import security
 
 

@@ -6,11 +6,12 @@ import sys
 
 import numpy as np
 import pytest
+from simcache import simulated, until
 
 from dgvf.core.backend import SCALAR
 from dgvf.core.field import leader_coordination
 from dgvf.core.integrate import make_stepper
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 from dgvf.core.sim import Simulation, simulate
 
 # scenario: (path_error_max m, coord_error_max) at the end of the built-in duration
@@ -30,17 +31,16 @@ TABLE = {
 
 
 def test_every_built_in_scenario_is_in_the_convergence_table():
-    from dgvf.core.scenario.build import builtin_names
+    from dgvf.core.scenario import builtin_names
 
     assert sorted(TABLE) == builtin_names()
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(TABLE))
 def test_paper_scenarios_converge(name):
     s = load(name)
     assert s.spec.duration <= 120
-    summary = simulate(s).summary()
+    summary = simulated(name).summary()
     path_tol, coord_tol = TABLE[name]
     assert summary["mode"] == "sim" and summary["robots"] == s.count
     assert summary["sim_time"] == pytest.approx(s.spec.duration)
@@ -56,11 +56,10 @@ def test_paper_scenarios_converge(name):
         assert summary["leader"]["error_max"] <= coord_tol, summary
 
 
-@pytest.mark.slow
 def test_target_velocity_feed_forward_removes_the_lag():
     """Without the estimate the robots trail the target by about |v| / k; with it they do not."""
-    with_ff = simulate(load("paper-experiment-circle")).summary()["final"]["path_error_max"]
-    without = simulate(load("paper-experiment-circle", ["interception.target.feed_forward=false"]))
+    with_ff = simulated("paper-experiment-circle").summary()["final"]["path_error_max"]
+    without = simulated("paper-experiment-circle", ("interception.target.feed_forward=false",))
     lag = without.summary()["final"]["path_error_max"]
     assert lag > 5 * with_ff
     v = np.linalg.norm(np.diff(without.target, axis=0), axis=1).max() * 10  # record_hz = 10
@@ -105,7 +104,17 @@ def test_one_robot_in_the_vectorized_sim_equals_the_scalar_loop(name, overrides)
     assert np.allclose([float(c[0]) for c in result.final_state], y, rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.slow
+def test_a_shorter_run_is_the_prefix_of_a_longer_one():
+    """What tests/simcache.py relies on: a run ending at t is, bit for bit, the first t seconds of
+    a longer one (record times are step boundaries; no step looks past its record time)."""
+    s = load("table1-case1")
+    full, part = simulate(s, duration=12.0), simulate(s, duration=5.0)
+    head = until(full, 5.0)
+    for a, b in [(head.times, part.times), (head.positions, part.positions), (head.path_error, part.path_error),
+                 (head.coord_error, part.coord_error), (head.coordinates, part.coordinates)]:
+        assert np.array_equal(a, b)
+
+
 def test_cli_writes_summary_and_figures(tmp_path):
     out = tmp_path / "figs"
     summary = tmp_path / "summary.json"
@@ -133,8 +142,8 @@ def test_cli_refuses_a_bad_scenario_with_the_key(tmp_path):
 def test_a_pinned_target_sits_at_the_formations_centre_and_an_unpinned_one_does_not():
     """paper-enclosing: pinned, the robots enclose the target; unpinned (the paper's DGVF), they
     enclose their own consensus point f(w1), which runs at the target's speed elsewhere."""
-    pinned = simulate(load("paper-enclosing"), duration=30.0).summary()
-    unpinned = simulate(load("paper-enclosing", ["target.leader=false"]), duration=30.0).summary()
+    pinned = until(simulated("paper-enclosing"), 30.0).summary()
+    unpinned = simulated("paper-enclosing", ("target.leader=false", "duration=30")).summary()
     assert pinned["target"]["distance_to_f_centroid_m"] < 1e-3
     assert pinned["target"]["distance_to_centroid_m"] < 1e-2
     assert pinned["leader"]["error_max"] < 1e-3 and "leader" not in unpinned
@@ -174,7 +183,7 @@ def test_directed_graphs_converge_in_the_simulator(graph):
     """Leader-follower (directed star), a chain and a directed cycle: the coordination errors
     vanish. In the star and the chain robot 0 hears nobody: it moves as if it were alone (its w
     runs at w*' once it is on its path) and the followers converge to its value plus offsets."""
-    from dgvf.core.scenario.build import parse
+    from dgvf.core.scenario import parse
 
     s = parse(LEADER_FOLLOWER + "[graph]\n" + graph)
     r = simulate(s)
@@ -199,7 +208,7 @@ def test_directed_graphs_converge_in_the_simulator(graph):
 def test_a_leader_heard_by_one_robot_leads_a_directed_chain():
     """The pinned target heard by robot 0 only, robots in a directed chain 0 -> 1 -> ... -> 5:
     every robot's w1 - w1*_i reaches the target's parameter (a spanning tree rooted at it)."""
-    from dgvf.core.scenario.build import parse
+    from dgvf.core.scenario import parse
 
     motion = 'motion = { type = "path", curve = { type = "line", direction = [1.0, 0.0] }, '
     text = LEADER_FOLLOWER + f"""

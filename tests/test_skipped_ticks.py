@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from dgvf.agent.main import Agent
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 from dgvf.runtime import protocol as P
 
 WALL0 = 1.7e9

@@ -14,7 +14,7 @@ from dgvf.agent.main import Agent
 from dgvf.agent.neighbours import Link
 from dgvf.agent.trigger import EventTrigger
 from dgvf.core.limits import Limits
-from dgvf.core.scenario.build import ScenarioError, builtin_names, load
+from dgvf.core.scenario import ScenarioError, builtin_names, load
 from dgvf.core.scenario.check import _trigger_gain, analyse
 from dgvf.core.scenario.schema import EventTrigger as EventSpec
 from dgvf.runtime import protocol as P

@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass
 
 from dgvf.core.backend import SCALAR
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 
 SAMPLES = 240
 

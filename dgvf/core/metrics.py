@@ -1,9 +1,10 @@
 """Errors a run is judged by, and the summary JSON every mode writes (docs/scenarios.md, "The summary").
 
-- path error of robot i: |phi_i| = |x_i - f(w1_i) - g(w2_i)|, with f the true target position
+- path error of robot i: |phi_i| = |x_i - f(w1_i) - g(w2_i) - f_3(w3_i) - ...|, with f the true target position
   when the robots track a target (an observer's view, not the robot's estimate);
-- coordination error of edge (i, j): |w_i - w_j - Delta_ij| for w1 and w2;
-- speed error of robot i: |w_i' - w*'| for w1 and w2.
+- coordination error of edge (i, j): |w_k,i - w_k,j - Delta_k,ij| for every behaviour k = 1..m
+  (and, for a pinned target, its edges: |w1_i - w1*_i - w1_L(t)|);
+- speed error of robot i: |w_k,i' - w_k*'| for every behaviour.
 """
 
 from __future__ import annotations

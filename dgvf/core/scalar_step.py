@@ -39,7 +39,7 @@ class ScalarSplitStep:
       form (d, S1, S2) is accepted as well;
     - ``target``: callable t -> (p_hat, v_hat or None), when f_1 is the target;
     - ``leader``: callable t -> w1_L(t), when the robot hears a pinned target, with
-      ``leader_gain`` kc_L (dgvf.core.scenario.build.Leader).
+      ``leader_gain`` kc_L (dgvf.core.scenario.model.Leader).
     """
 
     def __init__(self, dyn: Dynamics, ref: tuple, atol: float, rtol: float,

@@ -23,7 +23,7 @@ from dgvf.core.backend import array_backend
 from dgvf.core.estimation import TargetEstimator
 from dgvf.core.field import coordination_all, coordination_directed, leader_coordination
 from dgvf.core.integrate import make_stepper
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 
 
 @dataclass(frozen=True)

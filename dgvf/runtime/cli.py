@@ -4,38 +4,10 @@ credentials."""
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
+from dgvf.runtime.argtypes import finite, positive, recording_file
 from dgvf.runtime.net import DEFAULT_ENDPOINT
-
-
-def positive(text: str) -> float:
-    """An argparse type: a finite number above zero (bad ones exit 2 like every other bad argument)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number above zero, not {text}")
-    return v
-
-
-def finite(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be finite, not {text}")
-    return v
-
-
-def recording_file(text: str) -> str:
-    p = Path(text)
-    if p.is_dir():
-        raise argparse.ArgumentTypeError(f"{text} is a directory; give a file, e.g. {p / 'recording.rrd'}")
-    return text
 
 
 def _network(p: argparse.ArgumentParser) -> None:
@@ -64,7 +36,7 @@ PRELOADED: dict = {}
 
 
 def _load(args):
-    from dgvf.core.scenario.build import load
+    from dgvf.core.scenario import load
 
     preloaded = PRELOADED.get((args.scenario, tuple(args.overrides)))
     return preloaded if preloaded is not None else load(args.scenario, args.overrides)
@@ -72,7 +44,7 @@ def _load(args):
 
 def _loader(args):
     """The scenario with a live reconfiguration's overrides after this process's own."""
-    from dgvf.core.scenario.build import load
+    from dgvf.core.scenario import load
 
     return lambda extra: load(args.scenario, [*args.overrides, *extra])
 
@@ -127,15 +99,15 @@ def cmd_monitor(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from dgvf.runtime.launch import run
+    from dgvf.runtime.launch import RunOptions, run
 
     if args.credentials and args.secure:
         raise SystemExit("error: give --credentials DIR (existing ones) or --secure (make new ones), not both")
-    return run(args.scenario, args.overrides, duration=args.duration, time_scale=args.time_scale,
-               record=args.record, summary=args.summary, out_dir=args.out, delay_ms=args.delay_ms,
-               jitter_ms=args.jitter_ms, loss_pct=args.loss_pct, start_timeout=args.start_timeout,
-               router=args.router, credentials=args.credentials, secure=args.secure, restart=args.restart,
-               zenoh_config=args.zenoh_config, plant=args.plant, agent_start=args.agent_start)
+    return run(args.scenario, args.overrides, RunOptions(
+        duration=args.duration, time_scale=args.time_scale, record=args.record, summary=args.summary,
+        out_dir=args.out, delay_ms=args.delay_ms, jitter_ms=args.jitter_ms, loss_pct=args.loss_pct,
+        start_timeout=args.start_timeout, router=args.router, credentials=args.credentials, secure=args.secure,
+        restart=args.restart, zenoh_config=args.zenoh_config, plant=args.plant, agent_start=args.agent_start))
 
 
 def cmd_command(args) -> int:
@@ -151,7 +123,7 @@ def cmd_command(args) -> int:
 
 
 def cmd_credentials(args) -> int:
-    from dgvf.core.scenario.build import load
+    from dgvf.core.scenario import load
     from dgvf.runtime import security
 
     s = load(args.scenario, args.overrides)

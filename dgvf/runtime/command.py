@@ -17,10 +17,11 @@ from __future__ import annotations
 import sys
 import time
 
-from dgvf.core.scenario.build import Scenario, ScenarioError, load
+from dgvf.core.scenario import Scenario, ScenarioError, load
 from dgvf.core.scenario.live import check_live, merge, phase
 from dgvf.runtime import protocol
 from dgvf.runtime.reconfig import Reconfigurations, fleet_config
+from dgvf.runtime.transport import ZenohTransport
 
 EXIT_REFUSED, EXIT_NO_FLEET = 2, 1
 
@@ -66,6 +67,29 @@ def say(text: str) -> None:
     print(f"dgvf command: {text}", file=sys.stderr, flush=True)
 
 
+def plan(scenario: str, s: Scenario, cfg: protocol.FleetConfig, overrides: list[str], t_now: float,
+         margin: float) -> protocol.Reconfigure:
+    """The next reconfiguration of a running fleet: every live override so far with these, checked
+    against the run's own overrides, applying on the first tick ``margin`` wall seconds after the
+    simulated time ``t_now``. Raises ScenarioError (a key that cannot change live, a bad value)
+    or ValueError (more than a reconfiguration carries), with the reason."""
+    live = merge(cfg.overrides, overrides)
+    try:
+        check_live(load(scenario, [*cfg.base, *cfg.overrides]), load(scenario, [*cfg.base, *live]))
+    except ScenarioError as e:
+        raise ScenarioError(f"with the run's own overrides ({' '.join(cfg.base) or 'none'}): {e}") from None
+    period = 1.0 / s.spec.network.rate_hz
+    t_apply = -(-(t_now + margin * cfg.time_scale) // period) * period   # onto the tick grid
+    msg = protocol.Reconfigure(protocol.VERSION, cfg.seq + 1, t_apply, cfg.epoch + t_now / cfg.time_scale, live)
+    if (why := protocol.overrides_problem(live)) is not None:
+        raise ValueError(why)
+    payload = protocol.encode(msg)
+    if len(payload) > protocol.MAX_RECONFIG_BYTES or len(live) > protocol.MAX_OVERRIDES:
+        raise ValueError(f"{len(live)} live overrides ({len(payload)} bytes) are more than a reconfiguration "
+                         f"carries ({protocol.MAX_OVERRIDES}, {protocol.MAX_RECONFIG_BYTES} bytes)")
+    return msg
+
+
 def command(scenario: str, overrides: list[str], session_factory, margin: float = 1.0,
             timeout: float = 10.0) -> int:
     """Check, then send one reconfiguration; ``session_factory()`` opens the Zenoh session."""
@@ -75,13 +99,14 @@ def command(scenario: str, overrides: list[str], session_factory, margin: float 
         say(f"refused: {e}")
         return EXIT_REFUSED
     session = session_factory()
+    net = ZenohTransport(session)
     try:
         s = load(scenario)
         keys = protocol.Keys(s.name)
         deadline = time.monotonic() + timeout
         cfg = None
         while cfg is None and time.monotonic() < deadline:
-            cfg = fleet_config(keys, session, timeout=1.0)
+            cfg = fleet_config(keys, net, timeout=1.0)
         if cfg is None:
             say(f"no launcher answered on {keys.config} within {timeout:g} s (is `dgvf run {scenario}` "
                 "running, and --connect its router?)")
@@ -89,33 +114,17 @@ def command(scenario: str, overrides: list[str], session_factory, margin: float 
         if cfg.epoch <= 0:
             say("the fleet has not started yet (no epoch): try again once it runs")
             return EXIT_NO_FLEET
-        live = merge(cfg.overrides, overrides)
-        try:
-            check_live(load(scenario, [*cfg.base, *cfg.overrides]), load(scenario, [*cfg.base, *live]))
-        except ScenarioError as e:
-            say(f"refused with the run's own overrides ({' '.join(cfg.base) or 'none'}): {e}")
-            return EXIT_REFUSED
-        period = 1.0 / s.spec.network.rate_hz
         now = (time.time() - cfg.epoch) * cfg.time_scale
-        t_apply = -(-(now + margin * cfg.time_scale) // period) * period   # onto the tick grid
-        msg = protocol.Reconfigure(protocol.VERSION, cfg.seq + 1, t_apply, time.time(), live)
-        payload = protocol.encode(msg)
-        if (why := protocol.overrides_problem(live)) is not None:
-            say(f"refused: {why}")
+        try:
+            msg = plan(scenario, s, cfg, overrides, now, margin)
+        except (ScenarioError, ValueError) as e:
+            say(f"refused: {e}")
             return EXIT_REFUSED
-        if len(payload) > protocol.MAX_RECONFIG_BYTES or len(live) > protocol.MAX_OVERRIDES:
-            say(f"refused: {len(live)} live overrides ({len(payload)} bytes) are more than a reconfiguration "
-                f"carries ({protocol.MAX_OVERRIDES}, {protocol.MAX_RECONFIG_BYTES} bytes)")
-            return EXIT_REFUSED
-        import zenoh
-
-        pub = session.declare_publisher(keys.command, congestion_control=zenoh.CongestionControl.BLOCK,
-                                        reliability=zenoh.Reliability.RELIABLE)
-        pub.put(payload)
+        net.publisher(keys.command, reliable=True).put(protocol.encode(msg))
         # taken when the launcher answers with it (it admits it as the agents do)
         end = time.monotonic() + max(2.0, margin)
         while time.monotonic() < end:
-            got = fleet_config(keys, session, timeout=0.5)
+            got = fleet_config(keys, net, timeout=0.5)
             if got is not None and got.seq >= msg.seq:
                 break
             time.sleep(0.1)
@@ -123,8 +132,8 @@ def command(scenario: str, overrides: list[str], session_factory, margin: float 
             say(f"sent reconfiguration {msg.seq}, but the launcher did not take it (see its log and the "
                 "agents': refused ones are counted by reason)")
             return EXIT_NO_FLEET
-        print(f"reconfiguration {msg.seq} of {s.name}: applies at t = {t_apply:.3f} s "
-              f"({(t_apply - now) / cfg.time_scale:.2f} s from now): {' '.join(live)}", flush=True)
+        print(f"reconfiguration {msg.seq} of {s.name}: applies at t = {msg.t_apply:.3f} s "
+              f"({(msg.t_apply - now) / cfg.time_scale:.2f} s from now): {' '.join(msg.overrides)}", flush=True)
         return 0
     finally:
         session.close()

@@ -1,7 +1,7 @@
 """Driving a whole `dgvf run` from a test or a benchmark: start it in the background, learn its
-router endpoint and epoch while it runs, wait for its exit status and summary, and read the
-errors back from its Rerun recording. Used by tests/test_reliability.py and bench/reliability.py;
-a user's own fault-injection tests can use it the same way.
+router endpoint and epoch while it runs, wait for its exit status and summary; its errors are
+read back from its Rerun recording with dgvf.monitor.series.read. Used by the tests and the
+benchmarks; a user's own fault-injection tests can use it the same way.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import signal
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 
 DGVF = [sys.executable, "-m", "dgvf.cli"]
@@ -88,25 +87,3 @@ def ask_epoch(session, swarm: str, timeout: float = 60.0) -> float:
 def wait_sim(epoch: float, t_sim: float, time_scale: float = 1.0) -> None:
     """Until the swarm's simulated clock reads t_sim (the clock is the condition)."""
     time.sleep(max(0.0, epoch + t_sim / time_scale - time.time()))
-
-
-def errors_from_recording(path: Path) -> tuple:
-    """(times, path max, coord max) per sample, from the monitor's Rerun recording."""
-    import numpy as np
-    import pyarrow as pa
-    from rerun.chunk import RrdReader
-
-    chunks = list(RrdReader(str(path)).stream())
-
-    def series(entity):
-        batches = [c.to_record_batch() for c in chunks if c.entity_path == entity and not c.is_static]
-        tbl = pa.Table.from_batches(batches).sort_by("sim_time")
-        t = np.array([v.total_seconds() for v in tbl.column("sim_time").to_pylist()])
-        return t, np.array(tbl.column("Scalars:scalars").to_pylist(), dtype=float)
-
-    t, path_err = series("/errors/path")
-    _, c1 = series("/errors/coord/w1")
-    _, c2 = series("/errors/coord/w2")
-    with warnings.catch_warnings():  # a sample at which nobody reported is all nan: its max is nan
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return t, np.nanmax(path_err, axis=1), np.nanmax(np.hstack([c1, c2]), axis=1)

@@ -13,12 +13,11 @@ records it and measures when the fleet was back within tolerance) and kept for t
 from __future__ import annotations
 
 import signal
-import time
 from dataclasses import dataclass, field
 
 from dgvf.runtime import protocol
+from dgvf.runtime.clock import WALL
 from dgvf.runtime.schedule import PROCESS_KINDS, Window
-from dgvf.runtime.supervisor import Supervisor
 
 
 @dataclass(order=True)
@@ -30,8 +29,10 @@ class Action:
 
 
 class Injector:
-    def __init__(self, windows: list[Window], sup: Supervisor, publish, say, respawn_router=None):
-        self.sup, self.publish, self.say = sup, publish, say
+    def __init__(self, windows: list[Window], sup, publish, say, respawn_router=None, clock=WALL):
+        """``sup`` acts on the processes: ``signal(name, sig)`` and ``restart_now(name, why, t)``
+        (the launcher's dgvf.runtime.supervisor.Supervisor, or dgvf.runtime.lockstep's fleet)."""
+        self.sup, self.publish, self.say, self.clock = sup, publish, say, clock
         self.respawn_router = respawn_router
         self.pending: list[Action] = []
         for j, w in enumerate(windows):
@@ -46,7 +47,7 @@ class Injector:
         """Execute every action due by simulated time t_sim."""
         while self.pending and self.pending[0].t <= t_sim:
             self._execute(self.pending.pop(0), t_sim)
-        now = time.monotonic()
+        now = self.clock.now()
         for item in [e for e in self._late_events if e[0] <= now]:
             self._late_events.remove(item)
             self.publish(item[1])
@@ -57,7 +58,7 @@ class Injector:
             t_sim = a.t  # the agents apply network faults themselves, exactly on time
         verb = "starts" if a.phase == "start" else "heals"
         text = f"fault {w.index} {verb}: {w.describe()}"
-        event = protocol.Event(protocol.VERSION, t_sim, time.time(), w.index, kind, a.phase, w.robots, text)
+        event = protocol.Event(protocol.VERSION, t_sim, self.clock.now(), w.index, kind, a.phase, w.robots, text)
         self.done.append({"index": w.index, "kind": kind, "phase": a.phase, "t": round(t_sim, 3),
                           "planned": round(a.t, 3), "text": text})
         self.say(f"t = {t_sim:.1f} s: {text}")
@@ -65,7 +66,7 @@ class Injector:
             self.publish(event)
         if kind in PROCESS_KINDS and self._process(w, kind, a.phase, t_sim):
             # the router just came back: give every session a moment to reconnect first
-            self._late_events.append((time.monotonic() + 1.5, event))
+            self._late_events.append((self.clock.now() + 1.5, event))
         elif a.phase == "heal":
             self.publish(event)
 

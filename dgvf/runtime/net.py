@@ -131,12 +131,51 @@ class Stop:
             time.sleep(min(remaining, 0.2))
 
 
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nobody listens on now (for a router started next)."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def serve(loop, connect: list[str], epoch: float | None, epoch_key: str, stop: Stop, credentials=None,
+          config_file: str | None = None, announce=None) -> bool:
+    """The network shell of a process loop (the target's, the plant's): a client session, the
+    loop attached to it (dgvf.runtime.transport), the epoch (asked of the launcher unless given),
+    then a wake at every deadline until a stop; the session closed however it ends. False if it
+    stopped before it had an epoch."""
+    from dgvf.runtime.transport import ZenohTransport
+
+    session = open_session("client", connect, stop=stop, credentials=credentials, config_file=config_file,
+                           announce=announce)
+    try:
+        net = ZenohTransport(session)
+        loop.attach(net)
+        if epoch is None:
+            epoch = fetch_epoch(net, epoch_key, stop, announce)
+            if epoch is None:
+                return False
+        loop.begin(epoch)
+        import gc
+
+        gc.freeze()  # start-up objects never die: keep collections from walking them every tick
+        while loop.clock.sleep_until(loop.next_wake(), stop):
+            loop.wake()
+        loop.token.undeclare()
+        return True
+    finally:
+        session.close()
+
+
 def believable_epoch(value: float | None, now: float) -> bool:
     return value is not None and now - EPOCH_MAX_AGE <= value <= now + EPOCH_HORIZON
 
 
-def fetch_epoch(session, key: str, stop: Stop, announce=None) -> float | None:
-    """Ask ``key`` (the launcher's queryable) for the shared epoch until it answers or we stop.
+def fetch_epoch(net, key: str, stop: Stop, announce=None) -> float | None:
+    """Ask ``key`` (the launcher's queryable) over ``net`` (dgvf.runtime.transport) for the
+    shared epoch until it answers or we stop.
 
     The launcher answers once every agent is up, which is the start barrier; an agent that
     starts later (a restart) gets the same epoch at once. A reply that is not a finite time
@@ -148,10 +187,8 @@ def fetch_epoch(session, key: str, stop: Stop, announce=None) -> float | None:
     told_wait = told_bad = False
     started = time.monotonic()
     while not stop.stopped:
-        for reply in session.get(key, timeout=0.5):
-            if reply.ok is None:
-                continue
-            value = validator.epoch(reply.ok.payload.to_bytes())
+        for payload in net.query(key, 0.5):
+            value = validator.epoch(payload)
             if believable_epoch(value, time.time()):
                 return value
             if not told_bad and announce is not None:

@@ -20,7 +20,7 @@ import math
 from collections import Counter
 from collections.abc import Callable
 
-from dgvf.core.scenario.build import Scenario, ScenarioError
+from dgvf.core.scenario import Scenario, ScenarioError
 from dgvf.core.scenario.live import check_live
 from dgvf.runtime import protocol
 
@@ -110,12 +110,12 @@ class Reconfigurations:
         return self.offer(msg, tick, late_ok=True)
 
 
-def fleet_config(keys: protocol.Keys, session, timeout: float = 1.0) -> protocol.FleetConfig | None:
-    """Ask the launcher for the latest reconfiguration; None if nobody answers in time."""
+def fleet_config(keys: protocol.Keys, net, timeout: float = 1.0) -> protocol.FleetConfig | None:
+    """Ask the launcher for the latest reconfiguration over ``net`` (dgvf.runtime.transport);
+    None if nobody answers in time."""
     validator = protocol.Validator()
-    for reply in session.get(keys.config, timeout=timeout):
-        if reply.ok is not None:
-            cfg = validator.fleet_config(reply.ok.payload.to_bytes())
-            if cfg is not None:
-                return cfg
+    for payload in net.query(keys.config, timeout):
+        cfg = validator.fleet_config(payload)
+        if cfg is not None:
+            return cfg
     return None

@@ -16,12 +16,12 @@ linear.z); a single integrator's is its velocity (Twist: linear). What a robot's
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 from dgvf.runtime import protocol as P
 from dgvf.runtime import ros2
+from dgvf.runtime.clock import WALL
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,9 @@ class Cmd:
 
 
 class RobotIO:
-    def __init__(self, s: Scenario, i: int, epoch: float = 0.0, time_scale: float = 1.0):
+    def __init__(self, s: Scenario, i: int, epoch: float = 0.0, time_scale: float = 1.0, clock=None):
         plant = s.spec.plant
+        self.clock = clock or WALL   # stamps: the wall, or a test's (dgvf.runtime.clock)
         self.i, self.n, self.format = i, s.n, plant.format
         self.epoch, self.scale = epoch, time_scale
         keys = P.Keys(s.name)
@@ -69,14 +70,16 @@ class RobotIO:
     @property
     def attachment(self) -> bytes | None:
         """The next attachment to put with a sample (rmw_zenoh), else None."""
-        return self._attachments.next() if self._attachments is not None else None
+        if self._attachments is None:
+            return None
+        return self._attachments.next(round(self.clock.now() * 1e9))
 
     # --- poses (the plant or the robot sends, the agent receives) -------------------------------------
 
     def encode_pose(self, t_sim: float, p: tuple[float, ...], theta: float) -> bytes:
         if self.topics is None:
             self.seq += 1
-            return P.encode(P.RobotPose(P.VERSION, self.i, self.inc, self.seq, t_sim, time.time(), list(p), theta))
+            return P.encode(P.RobotPose(P.VERSION, self.i, self.inc, self.seq, t_sim, self.clock.now(), list(p), theta))
         z = p[2] if self.n == 3 else 0.0
         return self.topics.encode_pose_stamped(self.wall_time(t_sim), p[0], p[1], z, theta)
 
@@ -97,7 +100,7 @@ class RobotIO:
     def encode_command(self, t_sim: float, u: tuple[float, ...]) -> bytes:
         if self.topics is None:
             self.seq += 1
-            return P.encode(P.Command(P.VERSION, self.i, self.inc, self.seq, t_sim, time.time(), list(u)))
+            return P.encode(P.Command(P.VERSION, self.i, self.inc, self.seq, t_sim, self.clock.now(), list(u)))
         if self.unicycle:
             vz = u[2] if len(u) == 3 else 0.0
             return self.topics.encode_twist(u[0], u[1], vz, t=self.wall_time(t_sim))

@@ -11,7 +11,7 @@ certificate the swarm's CA signed (mutual TLS), and then lets each identity do o
 |            | robot/i/cmd; queries the epoch and config          | target's pose and parameter,      |
 |            |                                                    | robot/i/{pose,sensed}, command    |
 | target     | target/<name>/**, alive/target/<name>              | the epoch reply                   |
-| monitor    | nothing                                            | everything of the swarm           |
+| monitor    | alive/monitor/monitor (it is listening)            | everything of the swarm           |
 | launcher   | the epoch reply, events, the config reply          | liveliness, the epoch query,      |
 |            |                                                    | command, the config query         |
 | commander  | command; queries config                            | the config reply                  |
@@ -42,7 +42,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 from dgvf.runtime.protocol import Keys
 from dgvf.runtime.robot_io import RobotIO
 
@@ -224,6 +224,7 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
     observe = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"]
     grant("monitor",
           _rule("monitor-observe", "ingress", [*observe, "query"], [swarm]),
+          _rule("monitor-alive", "ingress", ["liveliness_token"], [k.alive("monitor", "monitor")]),
           _rule("monitor-hear", "egress", ["put", "liveliness_token", "reply"], [swarm]))
     grant("launcher",
           _rule("launcher-observe", "ingress", observe, [k.alive_all]),

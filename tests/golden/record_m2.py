@@ -31,7 +31,7 @@ from dgvf.core.field import coordination
 from dgvf.core.integrate import dopri_step, split_step
 from dgvf.core.models import Dynamics, SingleIntegrator, Unicycle
 from dgvf.core.scalar_step import ScalarSplitStep
-from dgvf.core.scenario.build import load
+from dgvf.core.scenario import load
 from dgvf.core.sim import simulate
 
 OUT = Path(__file__).with_name("m2.json")

@@ -27,7 +27,7 @@ import numpy as np
 
 from dgvf.core.backend import array_backend
 from dgvf.core.graph import format_ids
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 from dgvf.core.scenario.links import dead_links
 
 

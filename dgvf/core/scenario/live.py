@@ -18,7 +18,7 @@ import math
 
 import msgspec
 
-from dgvf.core.scenario.build import Scenario, ScenarioError
+from dgvf.core.scenario import Scenario, ScenarioError
 
 # Top-level keys whose change a running fleet can apply; everything else must stay as it started.
 LIVE_KEYS = ("description", "parameters", "robot", "gains", "speeds", "behaviours", "groups")

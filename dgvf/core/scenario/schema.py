@@ -2,7 +2,7 @@
 
 Decoding with msgspec rejects unknown keys and wrong types and reports the key path; checks that
 need several keys at once (counts against lists, the graph, expressions, curves in 2D) are done
-in dgvf.core.scenario.build. Units: metres, seconds, radians; rates in Hz; faults in netem's units.
+in dgvf.core.scenario.resolve and .validate. Units: metres, seconds, radians; rates in Hz; faults in netem's units.
 """
 
 from __future__ import annotations

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from dgvf.runtime.argtypes import positive
+
 
 def _site(text: str) -> tuple[str, list[int]]:
     name, sep, ids = text.partition("=")
@@ -14,16 +16,6 @@ def _site(text: str) -> tuple[str, list[int]]:
         return name, [int(i) for i in ids.split(",") if i.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected NAME=IDS such as b=3,4, got {text!r}") from None
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-    return value
 
 
 def cmd_up(args) -> int:
@@ -54,13 +46,13 @@ def add_command(sub) -> None:
                    help="split the robots into N sites, each a network with its own router (default 1)")
     p.add_argument("--site", action="append", type=_site, metavar="NAME=IDS",
                    help="put these robots in site NAME (b..z; repeatable; the others stay in site a)")
-    p.add_argument("--duration", type=_positive, help="simulated seconds (default: the scenario's)")
-    p.add_argument("--time-scale", type=_positive, default=1.0, metavar="X",
+    p.add_argument("--duration", type=positive, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--time-scale", type=positive, default=1.0, metavar="X",
                    help="simulated seconds per wall second (default 1)")
     p.add_argument("--out", help="results folder (default out/NAME-containers), replaced only by a complete run")
     p.add_argument("--base-image", metavar="IMAGE",
                    help="build on this Python 3.11 image (e.g. python:3.11-slim) instead of the Debian one")
-    p.add_argument("--start-timeout", type=_positive, metavar="S",
+    p.add_argument("--start-timeout", type=positive, metavar="S",
                    help="seconds to wait for every agent to come up (default 60 + 1 per robot)")
     p.add_argument("--write-compose", metavar="FILE", help="only write the compose file (and what it mounts)")
     p.add_argument("--build-only", action="store_true", help="only build (or find) the images")

@@ -40,11 +40,25 @@ def docker(*args: str, check: bool = True, timeout: float | None = 120.0) -> str
     return command(["docker", *args], check=check, timeout=timeout).stdout
 
 
+def compose_tool() -> list[str] | None:
+    """The compose command line: docker-compose (1.29, the Python tool) where it is installed,
+    else Docker's `docker compose` plugin (v2, which reads the same files and labels its
+    containers and names its networks the same way); None if neither is there."""
+    if shutil.which("docker-compose") is not None:
+        return ["docker-compose", "--no-ansi"]
+    if shutil.which("docker") is not None and command(["docker", "compose", "version"], check=False,
+                                                      timeout=30).returncode == 0:
+        return ["docker", "compose", "--ansi", "never"]
+    return None
+
+
 def compose(project: str, file: Path, *args: str, env: dict | None = None, check: bool = True,
             timeout: float | None = 300.0) -> subprocess.CompletedProcess:
-    """docker-compose (the v1 tool) for one project and file."""
-    return command(["docker-compose", "--no-ansi", "-p", project, "-f", str(file), *args],
-                   check=check, timeout=timeout, env=env)
+    """docker-compose (or the compose plugin) for one project and file."""
+    tool = compose_tool()
+    if tool is None:
+        raise DockerError("neither docker-compose nor the `docker compose` plugin is installed")
+    return command([*tool, "-p", project, "-f", str(file), *args], check=check, timeout=timeout, env=env)
 
 
 def problem() -> str | None:
@@ -54,8 +68,9 @@ def problem() -> str | None:
     proc = command(["docker", "info", "--format", "{{.ServerVersion}}"], check=False, timeout=30)
     if proc.returncode != 0:
         return f"docker is installed but its daemon does not answer: {(proc.stderr or '').strip()[:300]}"
-    if shutil.which("docker-compose") is None:
-        return "docker is installed but docker-compose (1.29, the Python tool) is not"
+    if compose_tool() is None:
+        return ("docker is installed but neither docker-compose (1.29) nor the `docker compose` plugin is "
+                "(apt-get install docker-compose)")
     return None
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dgvf.core.scenario.build import ScenarioError
+from dgvf.core.scenario import ScenarioError
 from dgvf.runtime.containers import chaos
 from dgvf.runtime.containers.compose import WAN, Plan, Site
 from dgvf.runtime.containers.project import Deployment

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from dgvf.core.scenario.build import Scenario, ScenarioError, builtin_names, parse
+from dgvf.core.scenario import Scenario, ScenarioError, builtin_names, parse
 
 
 @dataclass(frozen=True)

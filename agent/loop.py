@@ -26,7 +26,7 @@ from dgvf.core.integrate import Stepper, make_stepper
 from dgvf.core.limits import Limits
 from dgvf.core.scalar_step import ScalarSplitStep
 from dgvf.core.scalar_unicycle import ScalarUnicycleRates
-from dgvf.core.scenario.build import Scenario
+from dgvf.core.scenario import Scenario
 
 
 class ClosedLoop:

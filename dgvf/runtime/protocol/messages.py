@@ -1,0 +1,207 @@
+"""The messages: msgpack arrays (msgspec structs with ``array_like``), versioned by their first
+element, with the size each may have on the wire."""
+
+from __future__ import annotations
+
+import msgspec
+
+VERSION = 2
+MAX_COORD_BYTES = 96
+MAX_POSE_BYTES = 96
+MAX_EVENT_BYTES = 1024
+MAX_TELEMETRY_BYTES = 65536
+MAX_EPOCH_BYTES = 64
+MAX_RECONFIG_BYTES = 8192
+MAX_OVERRIDES = 64        # overrides a reconfiguration may carry
+MAX_OVERRIDE_CHARS = 1024
+MAX_COORDINATES = 8       # virtual coordinates per robot a receiver decodes at most
+MAX_SENSED = 64          # robots a sensed message may list
+
+
+class Coord(msgspec.Struct, array_like=True, frozen=True):
+    """An agent's virtual coordinates at sim time t_sim: the only control message."""
+
+    v: int
+    id: int
+    inc: int          # the sender's incarnation
+    seq: int          # messages sent by this incarnation, from 0
+    t_sim: float      # s, simulated time of w
+    t_wall: float     # s, UNIX time when sent
+    w: list[float]    # (w1, ..., w_m)
+
+
+class Pose(msgspec.Struct, array_like=True, frozen=True):
+    """The target's measured position."""
+
+    v: int
+    inc: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    p: list[float]    # position, 2 or 3 components
+
+
+class State(msgspec.Struct, array_like=True, frozen=True):
+    """Telemetry: an agent's state at a tick of the shared grid (so the monitor can align samples)."""
+
+    v: int
+    id: int
+    inc: int
+    tick: int
+    t_sim: float
+    t_wall: float
+    x: list[float]
+    theta: float
+    w: list[float]
+    dw: list[float]   # w' (for the speed error)
+    neighbours: int   # neighbours in the consensus sum now
+    substeps: int     # integrator steps in the last tick
+    holding: bool     # the loop guard holds the last good state (a failed or out-of-bounds step)
+    stopped: bool     # external plant: no fresh pose, the robot is told to stop
+    formation: int = 0  # the sequence number of the reconfiguration it runs (0: the scenario's)
+
+
+class LinkStats(msgspec.Struct, array_like=True, frozen=True):
+    """Counters of the link into an agent from one neighbour, cumulative since the agent started."""
+
+    sender: int
+    received: int             # arrived from the network and decoded
+    lost: int                 # missing sequence numbers among arrivals
+    rejected: int             # malformed or not believable (counted by reason in Stats)
+    dropped_by_faults: int    # discarded by the injected loss model or a scheduled cut
+    duplicated: int           # extra copies injected
+    stale: int                # arrived older than the value already held (reordering)
+    latency: list[int]        # histogram (LATENCY_EDGES_MS) of arrival-at-use minus send time
+    age: list[int]            # counts of the information age at each tick, in periods (AGE_BINS)
+
+
+class Stats(msgspec.Struct, array_like=True, frozen=True):
+    v: int
+    id: int
+    inc: int
+    t_sim: float
+    t_wall: float
+    ticks: int
+    late_ticks: int           # ticks that started more than half a period after their deadline
+    skipped_ticks: int        # deadlines missed entirely
+    sent: int
+    guard_events: int         # steps the loop guard refused (state held)
+    filtered: int             # ticks the safety filter changed the command (external plant)
+    sidesteps: int            # ... of which it broke a deadlock
+    rejected: dict[str, int]  # every input this agent dropped, by reason
+    links: list[LinkStats]
+
+
+class Leader(msgspec.Struct, array_like=True, frozen=True):
+    """A pinned target's own path parameter w1_L(t), on ``target/<name>/leader``: the virtual
+    leader of the w1 consensus for the robots that hear it."""
+
+    v: int
+    inc: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    w: list[float]    # [w1_L]
+
+
+class RobotPose(msgspec.Struct, array_like=True, frozen=True):
+    """A robot's measured pose (motion capture or odometry), on ``robot/<id>/pose``."""
+
+    v: int
+    id: int
+    inc: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    p: list[float]    # position, 2 or 3 components
+    theta: float      # heading (rad)
+
+
+class Command(msgspec.Struct, array_like=True, frozen=True):
+    """What an agent tells its robot to do, on ``robot/<id>/cmd``: a unicycle's (v, omega[, z'])
+    or a single integrator's velocity."""
+
+    v: int
+    id: int
+    inc: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    u: list[float]
+
+
+class Sensed(msgspec.Struct, array_like=True, frozen=True):
+    """What a robot's sensor sees, on ``robot/<id>/sensed``: the other robots within range, each as
+    its position relative to this robot and its heading, and where the sensor measures it, its
+    velocity in the world frame and its turn rate ([dx, dy(, dz), theta(, vx, vy(, vz), omega)]).
+    ``own`` is this robot's own heading, velocity and turn rate as the same sensor measured them
+    ([theta, vx, vy(, vz), omega]; empty without velocities): the safety filter uses velocities
+    only when both robots of a pair take them from one source."""
+
+    v: int
+    id: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    others: list[list[float]]
+    own: list[float] = []
+
+
+class Event(msgspec.Struct, array_like=True, frozen=True):
+    """A fault the launcher injected, or healed (the monitor records it)."""
+
+    v: int
+    t_sim: float
+    t_wall: float
+    index: int                # the entry of faults.schedule (-1: not scheduled, e.g. a restart)
+    kind: str                 # partition, kill, ..., or "restart"
+    phase: str                # "start" or "heal"
+    robots: list[int]
+    text: str
+
+
+class Reconfigure(msgspec.Struct, array_like=True, frozen=True):
+    """A live change of the formation, on ``command``: every process applies the scenario with
+    these overrides (the `--set` syntax, every live one since the start) from the first tick at
+    or after t_apply."""
+
+    v: int
+    seq: int              # the fleet's reconfigurations, from 1; a process applies only newer ones
+    t_apply: float        # s, simulated
+    t_wall: float         # s, UNIX time when sent
+    overrides: list[str]
+
+
+class FleetConfig(msgspec.Struct, array_like=True, frozen=True):
+    """The launcher's answer on ``config``: the latest reconfiguration it accepted (seq 0: none),
+    the run's own overrides, and its clock, so a commander and a late process agree with the fleet."""
+
+    v: int
+    seq: int
+    t_apply: float
+    epoch: float          # UNIX time of t = 0 (0: not started)
+    time_scale: float
+    base: list[str]       # `dgvf run --set ...`: every process runs with these
+    overrides: list[str]  # the latest reconfiguration's
+    # phase_k after it: w_k's nominal value is w_k*' t + w*_k + phase_k, and every speed change
+    # so far moved it (dgvf.core.scenario.live.phase): a process starting later cannot work it out
+    # from the latest overrides alone
+    phase: list[float] = []
+
+
+_encoder = msgspec.msgpack.Encoder()
+
+
+def encode(msg) -> bytes:
+    return _encoder.encode(msg)
+
+
+def overrides_problem(items: list[str]) -> str | None:
+    """Why these `--set` overrides cannot travel in a reconfiguration or a fleet's config, or None."""
+    if len(items) > MAX_OVERRIDES:
+        return f"{len(items)} overrides, more than the {MAX_OVERRIDES} a message carries"
+    for o in items:
+        if not (0 < len(o) <= MAX_OVERRIDE_CHARS and "=" in o and o.isprintable()):
+            return (f"{o[:40]!r}...: an override is KEY=VALUE on one line of at most {MAX_OVERRIDE_CHARS} "
+                    "printable characters")
+    return None

@@ -1,0 +1,128 @@
+"""The monitor's reports in the summary: the message statistics, each scheduled fault's recovery
+and each live reconfiguration's time to the new formation (docs/runtime.md, "The summary")."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+from dgvf.core.scenario import Scenario
+from dgvf.runtime import protocol
+
+from .samples import Formation
+from .series import Series
+
+
+@dataclass
+class Fault:
+    """A scheduled fault as the monitor saw it: planned window, and the launcher's actual times."""
+
+    index: int
+    kind: str
+    robots: list[int]
+    text: str
+    planned: tuple[float, float]
+    started_at: float | None = None
+    healed_at: float | None = None
+    seen: set = field(default_factory=set)
+
+
+def message_report(s: Scenario, stats: dict[int, protocol.Stats], rejected_at_monitor: dict) -> dict:
+    """The summary's ``messages``: the agents' own counters (their latest Stats), summed, and per link."""
+    sent = received = lost = rejected = dropped = duplicated = stale = 0
+    ticks = late = skipped = guard = filtered = sidesteps = 0
+    reasons: Counter[str] = Counter()
+    latency = protocol.empty_histogram()
+    age = protocol.empty_age_histogram()
+    links, agents = {}, {}
+    for i, st in sorted(stats.items()):
+        sent += st.sent
+        agents[str(i)] = {"ticks": st.ticks, "sent": st.sent}  # this incarnation's, cumulative
+        ticks += st.ticks
+        late += st.late_ticks
+        skipped += st.skipped_ticks
+        guard += st.guard_events
+        filtered += st.filtered
+        sidesteps += st.sidesteps
+        reasons.update(st.rejected)
+        for link in st.links:
+            received += link.received
+            lost += link.lost
+            dropped += link.dropped_by_faults
+            duplicated += link.duplicated
+            stale += link.stale
+            latency = [a + b for a, b in zip(latency, link.latency, strict=True)]
+            age = [a + b for a, b in zip(age, link.age, strict=True)]
+            links[f"{link.sender}->{i}"] = {
+                "received": link.received, "lost": link.lost, "rejected": link.rejected,
+                "dropped_by_faults": link.dropped_by_faults,
+                "latency_ms": _quantiles(link.latency), "age_ms": age_quantiles(s, link.age)}
+        rejected = sum(reasons.values())
+    return {
+        "sent": sent, "received": received, "lost": lost, "rejected": rejected,
+        "rejected_by_reason": dict(sorted(reasons.items())),
+        "dropped_by_faults": dropped, "duplicated": duplicated, "stale": stale,
+        "latency_ms": _quantiles(latency), "information_age_ms": age_quantiles(s, age),
+        # a deadline is on time if its tick started within half a period; skipped ones were not
+        "ticks": {"total": ticks, "late": late, "skipped": skipped,
+                  "on_time_pct": round(100.0 * (ticks - late) / (ticks + skipped), 3) if ticks else None},
+        "guard_events": guard,
+        "safety_filter": {"ticks_changed": filtered, "sidesteps": sidesteps},
+        "rejected_at_monitor": dict(rejected_at_monitor),
+        "links": links,
+        "agents": agents,
+    }
+
+def age_quantiles(s: Scenario, hist: list[int]) -> dict:
+    period_ms = 1000.0 / s.spec.network.rate_hz
+    return _quantiles(hist, lambda h, q: protocol.age_quantile(h, q, period_ms))
+
+
+def fault_report(s: Scenario, faults: dict[int, Fault], series: Series) -> list[dict]:
+    """Each scheduled fault: when it started and healed, and when the fleet was back within
+    tolerance (checked up to the next fault's start, or the end)."""
+    tol = s.spec.tolerances
+    faults = sorted(faults.values(), key=lambda f: f.planned[0])
+    out = []
+    for j, f in enumerate(faults):
+        started = f.started_at if f.started_at is not None else f.planned[0]
+        healed = f.healed_at if f.healed_at is not None else f.planned[1]
+        nxt = min((g.started_at if g.started_at is not None else g.planned[0] for g in faults[j + 1:]
+                   if (g.started_at if g.started_at is not None else g.planned[0]) > started), default=math.inf)
+        back = series.back_within(healed, nxt, tol.path, tol.coord) if math.isfinite(healed) else None
+        out.append({"index": f.index, "kind": f.kind, "robots": f.robots, "what": f.text,
+                    "started_at": round(started, 3),
+                    "healed_at": round(healed, 3) if math.isfinite(healed) else None,
+                    "back_within_tolerance_at": None if back is None else round(back, 3),
+                    "recovery_s": None if back is None else round(back - healed, 3),
+                    "times_from_launcher": bool(f.seen)})
+    return out
+
+
+def reconfiguration_report(s: Scenario, formations: list[Formation], faults: dict[int, Fault],
+                           series: Series) -> list[dict]:
+    """Each reconfiguration: when it applied, and when the fleet was within tolerance of the new
+    formation (up to the next one, the next fault's start, or the end); time_to_formation_s is
+    the difference."""
+    tol, period = s.spec.tolerances, 1.0 / s.spec.network.rate_hz
+    forms = formations[1:]
+    starts = [f.started_at if f.started_at is not None else f.planned[0] for f in faults.values()]
+    out = []
+    for j, f in enumerate(forms):
+        applied = f.tick * period
+        until = min([forms[j + 1].tick * period] if j + 1 < len(forms) else [math.inf])
+        until = min([until, *(t for t in starts if t > applied)])
+        back = series.back_within(applied, until, tol.path, tol.coord)
+        out.append({"seq": f.seq, "overrides": f.overrides, "what": f.what, "applied_at": round(applied, 3),
+                    "back_within_tolerance_at": None if back is None else round(back, 3),
+                    "time_to_formation_s": None if back is None else round(back - applied, 3),
+                    "robots_not_switched": sorted(f.not_switched)})
+    return out
+
+
+def _quantiles(hist: list[int], quantile=protocol.histogram_quantile) -> dict:
+    def r(v):
+        return None if v is None else round(v, 3)
+
+    return {"p50": r(quantile(hist, 0.5)), "p99": r(quantile(hist, 0.99)), "count": sum(hist)}
