@@ -25,8 +25,10 @@ out=$(mktemp -d /tmp/dgvf-soak-XXXX)
 
 # every decoder at 1e5 payloads of any content; the agent's input path at 300 sequences per scenario
 stage fuzz $PY bench/fuzz.py --payloads 100000 --sequences 300
-# the converged references of tests/test_sim_accuracy.py computed again and compared
+# the converged references of tests/test_sim_accuracy.py computed again and compared; every
+# two-behaviour whole run bit for bit (the suite leaves one out)
 stage references $PY tests/golden/record_references.py --check
+stage golden env DGVF_GOLDEN_ALL=1 $PY -m pytest -q -p no:cacheprovider tests/test_golden_m2.py -k whole
 # 60 s of every paper scenario in lock step, periodic against event-triggered
 for s in paper-experiment-circle paper-experiment-star paper-enclosing paper-circumnavigation paper-formation; do
     stage events $PY bench/event_lockstep.py "$s" --duration 60

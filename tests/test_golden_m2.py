@@ -21,6 +21,7 @@ differ by percents between two libms) it is as loose as the machines are. To rec
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -96,7 +97,15 @@ def test_short_runs_are_bit_for_bit(case):
     check_sim_case("fast", case)
 
 
-@pytest.mark.parametrize("case", DATA["full"], ids=lambda c: f"{c['scenario']}{c['overrides']}")
+#: the whole run of paper-circumnavigation with the paper's heading law (80 s of one core) checks
+#: the same arithmetic as its 2 s run above and the default law's whole run: scripts/soak.sh runs it
+#: (DGVF_GOLDEN_ALL=1), the test suite does not
+SOAK_ONLY = [("paper-circumnavigation", ["robot.heading_law=proportional"])]
+FULL = [c for c in DATA["full"]
+        if os.environ.get("DGVF_GOLDEN_ALL") or (c["scenario"], c["overrides"]) not in SOAK_ONLY]
+
+
+@pytest.mark.parametrize("case", FULL, ids=lambda c: f"{c['scenario']}{c['overrides']}")
 def test_whole_runs_are_bit_for_bit(case):
     check_sim_case("full", case)
 

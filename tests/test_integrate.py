@@ -106,7 +106,7 @@ def test_adaptive_stepper_matches_a_tight_reference(model, m):
         lambda y, fld, a: dyn.solver(fld, 0.0, a, SCALAR),
         lambda y, est, fld: dyn.step_error(y, est, fld, 1e-8, 1e-4, SCALAR), h=1e-3, h_max=0.05)
     y = stepper.advance(0.0, y0, 6.0)
-    ref = run_fixed(dyn, y0, 2e-4, 6.0, "dopri")
+    ref = run_fixed(dyn, y0, 5e-4, 6.0, "dopri")   # 5e-4 and 2e-4 agree to 6e-7 here
     assert math.hypot(*dyn.field(tuple(ref), None, SCALAR).phi) < 0.05
     phi = math.hypot(*dyn.field(y, None, SCALAR).phi)
     phi_ref = math.hypot(*dyn.field(tuple(ref), None, SCALAR).phi)

@@ -22,8 +22,12 @@ NOISY = ["plant.kind=external", "plant.latency_ms=30", "plant.pose_noise_std=0.0
 def test_the_experiment_converges_with_an_external_plant():
     """As tests/test_real_robots.py judges it, on one seeded run: most of the second half's
     samples within tolerance, the true positions never closer than D (every plant tick), the
-    filter active (bench/plant_convergence.py has the distribution over 240 seeds)."""
+    filter active, from a start outside the filter's kept distance (bench/plant_convergence.py has
+    the distribution over 240 seeds)."""
+    from dgvf.core.scenario.check import unsafe_start
+
     fleet = Lockstep(CIRCLE, [*NOISY, "duration=30"])
+    assert unsafe_start(fleet.s) == []
     summary = fleet.run()
     assert summary["status"] == "completed" and summary["safety"]["stopped_at_the_end"] == []
     series, tol = fleet.monitor.obs.series, summary["tolerances"]

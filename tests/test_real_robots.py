@@ -25,9 +25,12 @@ pytestmark = pytest.mark.fleet
 CIRCLE = "paper-experiment-circle"
 
 
-#: the share of the second half's samples (15 to 30 s) that must be within tolerance: over 240 seeds
-#: in lock step and 10 real runs the least was 0.87 (bench/plant_convergence.py; docs/real-robots.md)
+#: the share of the second half's samples (15 to 30 s) that must be within tolerance: over 240
+#: seeds in lock step and 10 real runs the least was 0.87, and 3 of the 250 were below 0.9
+#: (bench/plant_convergence.py; docs/real-robots.md, "What the tests assert")
 SHARE_WITHIN = 0.75
+NOISY = ["plant.kind=external", "plant.latency_ms=30", "plant.pose_noise_std=0.005", "tolerances.path=0.03",
+         "safety.distance=0.02"]
 
 
 def true_closest(plant_log: str) -> float:
@@ -47,16 +50,17 @@ def test_the_experiment_converges_with_an_external_plant(tmp_path):
     (the first time after which every sample stays within tolerance) falls anywhere from 4 s to
     the end, and 2 % of seeded runs end just outside. Instead: most of the second half's samples
     within tolerance, and never two robots closer than D in their true positions (the monitor's
-    samples carry the pose noise, so their closest pair can read a centimetre short).
-    tests/test_lockstep_robots.py checks the same in lock step."""
+    samples carry the pose noise, so their closest pair can read a centimetre short). The filter
+    keeps D from a start outside the distance it keeps (dgvf check warns of one inside): this
+    scenario's seeded start is. tests/test_lockstep_robots.py checks the same in lock step."""
     import numpy as np
 
+    from dgvf.core.scenario.check import unsafe_start
     from dgvf.monitor.series import read
 
+    assert unsafe_start(load(CIRCLE, NOISY)) == []
     env = run_env()
-    with LiveRun([CIRCLE, "--plant", "external", "--duration", "30", "--set", "plant.latency_ms=30",
-                  "--set", "plant.pose_noise_std=0.005", "--set", "tolerances.path=0.03",
-                  "--set", "safety.distance=0.02"], tmp_path, env) as run:
+    with LiveRun([CIRCLE, "--duration", "30", *(x for o in NOISY for x in ("--set", o))], tmp_path, env) as run:
         code, summary, _ = run.wait(180)
     assert code == 0, (tmp_path / "launcher.err").read_text()
     assert summary["status"] == "completed" and summary["processes"]["died"] == []

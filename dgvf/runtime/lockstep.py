@@ -34,11 +34,18 @@ import tempfile
 from collections import deque
 from pathlib import Path
 
+from dgvf.agent.main import Agent
 from dgvf.core.scenario import load
+from dgvf.monitor.main import Monitor
+from dgvf.plant.main import Plant
 from dgvf.runtime import protocol
 from dgvf.runtime.clock import VirtualClock
+from dgvf.runtime.command import ConfigStore
+from dgvf.runtime.injector import Injector
+from dgvf.runtime.reconfig import fleet_config
 from dgvf.runtime.schedule import windows
 from dgvf.runtime.transport import Sample
+from dgvf.target.main import Target
 
 WALL0 = 1.7e9       # s: the virtual clock's start, a plausible UNIX time
 START_DELAY = 0.5   # s of wall time from the start to the epoch, as the launcher gives
@@ -245,13 +252,6 @@ class Lockstep:
     """
 
     def __init__(self, scenario: str, overrides: list[str] = (), latency: float = 0.0005, recording=None):
-        from dgvf.agent.main import Agent
-        from dgvf.monitor.main import Monitor
-        from dgvf.plant.main import Plant
-        from dgvf.runtime.command import ConfigStore
-        from dgvf.runtime.injector import Injector
-        from dgvf.target.main import Target
-
         overrides = list(overrides)
         self.scenario = scenario
         self.s = s = load(scenario, overrides)
@@ -265,7 +265,6 @@ class Lockstep:
         self.store.started(self.epoch)
         self.bus.transport().queryable(keys.config, lambda: self.store.reply)
         self._commands = self.bus.transport().ring(keys.command, 16)
-        self._Agent = Agent
         ws = windows(s.spec.faults)
         self._state_dir = tempfile.TemporaryDirectory(prefix="dgvf-lockstep-") \
             if any(w.kind == "kill" for w in ws) else None
@@ -302,10 +301,8 @@ class Lockstep:
     def _new_agent(self, i: int, config: bool = False):
         """Agent i; a restart first asks the launcher for the fleet's latest reconfiguration, as
         agent.main.run does."""
-        from dgvf.runtime.reconfig import fleet_config
-
         state = str(Path(self._state_dir.name) / f"agent-{i}.state") if self._state_dir else None
-        agent = self._Agent(self.s, i, 1.0, state_file=state, loader=self.loader, clock=self.clock,
+        agent = Agent(self.s, i, 1.0, state_file=state, loader=self.loader, clock=self.clock,
                             say=self._log(f"agent-{i}"))
         cfg = fleet_config(self.keys, self.bus.transport(), 0.0) if config else None
         return self._add(f"agent-{i}", agent, cfg)

@@ -211,11 +211,38 @@ def _safety(s: Scenario, r: Report) -> None:
         r.warnings.append(f"safety.sensing_range = {safety.sensing_range:g} m does not reach past the kept "
                           f"distance {f.keep:g} m: every robot is held still")
         return
+    close = unsafe_start(s)
+    if close:
+        (i, j, d), more = close[0], len(close) - 1
+        r.warnings.append(f"robots {i} and {j} start with their filtered points {d:.3g} m apart, inside the kept "
+                          f"{f.keep:g} m" + (f" ({more} more pairs)" if more else "") + ": the filter keeps D "
+                          "from a start outside it; from inside, they are pushed apart but may first come closer "
+                          "than D (set [initial] positions, or a smaller D)")
     slow = [g.name for g in s.groups if g.dynamics.model.v_max > cap]
     if slow:
         r.warnings.append(f"the safety filter caps speeds at {cap:.3g} m/s (safety.sensing_range "
                           f"{safety.sensing_range:g} m over a {horizon * 1e3:.0f} ms horizon), below the robots' "
                           f"v_max in {', '.join(slow)}: a longer range or a faster rate lets them go faster")
+
+
+def unsafe_start(s: Scenario, limit: int = 2000) -> list[tuple[int, int, float]]:
+    """Pairs (i, j, distance) whose filtered points (the centre, or a unicycle's lookahead point)
+    start closer than the distance the safety filter keeps: the filter's guarantee, no pair
+    closer than D, holds from a start outside that. Closest first; not checked over ``limit`` robots."""
+    from dgvf.core.safety import unicycle_point
+
+    safety = s.spec.safety
+    if safety.distance <= 0 or s.count > limit:
+        return []
+    pts = []
+    for i in range(s.count):
+        y = s.initial_state(i)
+        unicycle = not s.robot_dynamics(i).model.exact_transport
+        pts.append((*unicycle_point(y[0], y[1], y[s.n], safety.lookahead), *y[2:s.n]) if unicycle else y[:s.n])
+    keep = safety.distance + (2 * safety.lookahead if any(not g.dynamics.model.exact_transport for g in s.groups)
+                              else 0.0)
+    close = [(i, j, math.dist(pts[i], pts[j])) for i in range(s.count) for j in range(i + 1, s.count)]
+    return sorted((c for c in close if c[2] < keep), key=lambda c: c[2])
 
 
 def _event(s: Scenario, r: Report) -> None:
