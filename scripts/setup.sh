@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Create ./.venv (Python >= 3.11) and install dgvf with its test tools, at the versions of
 # requirements.lock (exact versions and hashes: the tests check numbers bit for bit where numpy
-# and libm allow it, and a new release of a dependency must not change what they check).
+# and libm allow it, and a new release of a dependency must not change what they check). The
+# installer is uv, pinned by requirements-setup.lock (a minute less than pip's on a fresh machine).
 # Idempotent. After changing a dependency in pyproject.toml, write the lock again with
 #     uv pip compile pyproject.toml --extra test --generate-hashes --python-version 3.11 \
 #         --python-platform x86_64-manylinux_2_28 -o requirements.lock
@@ -11,7 +12,7 @@ PYTHON="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then
     "$PYTHON" -m venv .venv
 fi
-.venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet --require-hashes -r requirements.lock
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --require-hashes -r requirements-setup.lock
+.venv/bin/python -m uv pip install --quiet --python .venv/bin/python --require-hashes -r requirements.lock
 # PYTHONWARNINGS: setuptools warns about every editable install with a package-dir map
-PYTHONWARNINGS=ignore .venv/bin/python -m pip install --quiet --no-deps -e .
+PYTHONWARNINGS=ignore .venv/bin/python -m uv pip install --quiet --python .venv/bin/python --no-deps -e .

@@ -430,8 +430,9 @@ def _left(project: str) -> list[str]:
 
 
 # The container run: two sites (robots 0-2 | 3-4), a closed network (--secure: the routers relay
-# through each other's access control), robot 2's container killed at 8 s and started at 11 s,
-# the link between the sites cut at 16 s and healed at 22 s.
+# through each other's access control), robot 2's container killed at 8 s and started at 11 s
+# (from its start pose: containers keep no state file, so it takes up to 12 s to be back), the
+# link between the sites cut at 24 s and healed at 30 s.
 RUN_SCHEDULE = """
 [[faults.schedule]]
 kind = "kill"
@@ -441,7 +442,7 @@ robots = [2]
 
 [[faults.schedule]]
 kind = "partition"
-at = 16.0
+at = 24.0
 duration = 6.0
 groups = [[0, 1, 2], [3, 4]]
 """
@@ -488,14 +489,14 @@ class ContainerRun:
 
 @pytest.fixture(scope="module")
 def container_run(images, tmp_path_factory) -> ContainerRun:
-    """paper-experiment-circle for 32 s in containers with RUN_SCHEDULE, over two sites, --secure;
+    """paper-experiment-circle for 40 s in containers with RUN_SCHEDULE, over two sites, --secure;
     while it runs, a container of no service tries site a's router (STRANGER)."""
     tmp = tmp_path_factory.mktemp("containers")
     user = tmp / "circle.toml"
     user.write_text(BUILTIN.read_text() + RUN_SCHEDULE)
     out = tmp / "out"
     env = run_env()
-    up = subprocess.Popen([*DGVF, "up", str(user), "--secure", "--sites", "2", "--duration", "32", "--out", str(out)],
+    up = subprocess.Popen([*DGVF, "up", str(user), "--secure", "--sites", "2", "--duration", "40", "--out", str(out)],
                           env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     err: list[str] = []
     reader = threading.Thread(target=lambda: err.extend(up.stderr), daemon=True)
@@ -538,7 +539,7 @@ def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(contai
     assert [(a["key"], a["heal"]) for a in applied] == [
         ("faults.schedule[0]", False), ("faults.schedule[0]", True),
         ("faults.schedule[1]", False), ("faults.schedule[1]", True)]
-    for a, t in zip(applied, (8.0, 11.0, 16.0, 22.0), strict=True):
+    for a, t in zip(applied, (8.0, 11.0, 24.0, 30.0), strict=True):
         assert t <= a["t"] < t + 1.0, applied
     assert summary["containers"]["exited_early"] == [] and summary["agents"]["reporting"] == 5
     assert summary["agents"]["restarts"] >= 1  # robot 2 came back
@@ -547,11 +548,11 @@ def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(contai
     assert series.back_within(0.0, 8.0, 5e-3, 1e-2) is not None  # converged before the kill
     killed = [series.path[k][2] for k, t in enumerate(series.t) if 9.5 <= t <= 10.5]
     assert killed and all(math.isnan(v) for v in killed), killed
-    cut = [series.path[k][3:] for k, t in enumerate(series.t) if 17.5 <= t <= 21.5]
+    cut = [series.path[k][3:] for k, t in enumerate(series.t) if 25.5 <= t <= 29.5]
     assert cut and all(math.isnan(v) for row in cut for v in row), cut
     for r in summary["containers"]["recovery"]:
         assert r["back_within_tolerance_at"] is not None, r
-        assert r["recovery_s"] < 10.0, r
+        assert r["recovery_s"] < 12.0, r
         assert f"{r['key']}: " in run.stdout and "back within tolerance at t = " in run.stdout
     assert (run.out / "logs" / "agent-2.log").exists() and (run.out / "logs" / "router-b.log").exists()
     assert list(run.out.parent.glob("out.partial-*")) == []

@@ -49,7 +49,7 @@ RUNS = [
     ("paper-experiment-circle", 20, 0.25),
     ("paper-experiment-star", 20, 0.25),
     ("paper-enclosing", 40, 0.3),
-    ("paper-circumnavigation", 16, 0.4),
+    ("paper-circumnavigation", 12, 0.4),   # converged at 10.6 s (lock step is the same every run)
     ("paper-formation", 40, 0.4),   # converges at ~27 s; most events come before (17 % over 60 s)
 ]
 

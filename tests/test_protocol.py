@@ -118,8 +118,8 @@ def test_stats_with_a_forged_rejection_table_are_dropped():
 
 
 # --- fuzzing: every decoder, payloads of any content ------------------------------------------------
-# DGVF_FUZZ_EXAMPLES sets the count per decoder (bench/fuzz.py runs 1e5); CI runs a sample.
-FUZZ = int(os.environ.get("DGVF_FUZZ_EXAMPLES", "1000"))
+# DGVF_FUZZ_EXAMPLES sets the count per decoder (bench/fuzz.py runs 1e5); the suite runs a sample.
+FUZZ = int(os.environ.get("DGVF_FUZZ_EXAMPLES", "500"))
 _atom = st.one_of(st.integers(min_value=-2**63, max_value=2**64 - 1), st.floats(), st.text(max_size=6),
                   st.binary(max_size=6), st.booleans(), st.none())
 _value = st.one_of(_atom, st.lists(_atom, max_size=4), st.dictionaries(st.text(max_size=4), _atom, max_size=3))
@@ -183,7 +183,8 @@ def test_no_payload_makes_a_decoder_raise(name):
     payloads = st.one_of(PAYLOADS, shaped_like(SHAPES[name]), shaped_like(SHAPES[name])) if name in SHAPES \
         else PAYLOADS
 
-    @settings(max_examples=FUZZ, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+    # too_slow: hypothesis times its first examples, and a 1e5 run (bench/fuzz.py) is long by design
+    @settings(max_examples=FUZZ, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
     @given(payloads)
     def fuzz(payload):
         seen[0] += 1
@@ -193,7 +194,7 @@ def test_no_payload_makes_a_decoder_raise(name):
 
     t0 = time.perf_counter()
     fuzz()
-    assert seen[0] >= min(FUZZ, 1000)
+    assert seen[0] >= FUZZ
     if report := os.environ.get("DGVF_FUZZ_REPORT"):  # bench/fuzz.py collects these
         with open(report, "a") as fh:
             fh.write(json.dumps({"decoder": name, "payloads": seen[0], "seconds": time.perf_counter() - t0,

@@ -143,12 +143,11 @@ def test_a_pinned_target_sits_at_the_formations_centre_and_an_unpinned_one_does_
     """paper-enclosing: pinned, the robots enclose the target; unpinned (the paper's DGVF), they
     enclose their own consensus point f(w1), which runs at the target's speed elsewhere."""
     pinned = until(simulated("paper-enclosing"), 30.0).summary()
-    unpinned = simulated("paper-enclosing", ("target.leader=false", "duration=5")).summary()
+    # unpinned: converged as a formation by 19.5 s (path 6.5e-4 m at 20 s), 55 m from the target
+    unpinned = simulated("paper-enclosing", ("target.leader=false", "duration=20")).summary()
     assert pinned["target"]["distance_to_f_centroid_m"] < 1e-3
     assert pinned["target"]["distance_to_centroid_m"] < 1e-2
     assert pinned["leader"]["error_max"] < 1e-3 and "leader" not in unpinned
-    # unpinned, the formation's centre is tens of metres from the target within seconds (55 m)
-    assert unpinned["target"]["distance_to_f_centroid_m"] > 10.0
     assert unpinned["target"]["distance_to_f_centroid_m"] > 10.0
     # both converge as formations
     assert pinned["final"]["path_error_max"] < 1e-3 and unpinned["final"]["path_error_max"] < 1e-3
