@@ -7,7 +7,7 @@ Runs the tests' own properties with large example counts: each decoder of dgvf.r
 content (random bytes and msgpack arrays of any shape and values), asserting that none raises and
 that every drop is counted; and a real Agent driven through sequences of such messages between
 ticks, asserting that none ends it or moves its state out of bounds. Prints payloads per decoder,
-exceptions (0 if the run passed), time, and the reasons the decoders gave.
+exceptions (0 if the run passed), time, and the reasons the decoders gave. Both cores (pytest-xdist).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ def main() -> None:
         env = dict(os.environ, DGVF_FUZZ_EXAMPLES=str(args.payloads), DGVF_FUZZ_REPORT=str(report),
                    DGVF_AGENT_FUZZ_EXAMPLES=str(args.sequences))
         t0 = time.monotonic()
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-n", "2",
                                "tests/test_protocol.py::test_no_payload_makes_a_decoder_raise",
                                "tests/test_agent_inputs.py"], cwd=ROOT, env=env, capture_output=True, text=True)
         wall = time.monotonic() - t0

@@ -327,8 +327,10 @@ def test_a_serving_monitor_records_too_and_ends_by_the_clock_without_agents(tmp_
         procs.start(["router", "--listen", endpoint], tmp_path / "router.log")
         assert wait_until(lambda: socket.socket().connect_ex(("127.0.0.1", port)) == 0, 10)
         rrd = tmp_path / "live.rrd"
+        # t = 0 a few seconds ahead: a monitor owes the samples from its own start on, and a serving
+        # monitor once took over 2 s to start in CI, so an epoch of now left it one sample of three
         monitor = procs.start(["monitor", "--scenario", "paper-experiment-circle", "--connect", endpoint,
-                               "--epoch", repr(time.time()), "--until", "3", "--serve", "--record", str(rrd),
+                               "--epoch", repr(time.time() + 8), "--until", "3", "--serve", "--record", str(rrd),
                                "--summary", str(tmp_path / "summary.json"), "--no-status"], tmp_path / "monitor.log")
 
         def viewer_up():
