@@ -81,16 +81,14 @@ def age_quantiles(s: Scenario, hist: list[int]) -> dict:
 
 def fault_report(s: Scenario, faults: dict[int, Fault], series: Series) -> list[dict]:
     """Each scheduled fault: when it started and healed, and when the fleet was back within
-    tolerance (checked up to the next fault's start, or the end)."""
+    tolerance after its heal, whatever the other faults do (metrics.back_within)."""
     tol = s.spec.tolerances
     faults = sorted(faults.values(), key=lambda f: f.planned[0])
+    starts = [f.started_at if f.started_at is not None else f.planned[0] for f in faults]
     out = []
-    for j, f in enumerate(faults):
-        started = f.started_at if f.started_at is not None else f.planned[0]
+    for f, started in zip(faults, starts, strict=True):
         healed = f.healed_at if f.healed_at is not None else f.planned[1]
-        nxt = min((g.started_at if g.started_at is not None else g.planned[0] for g in faults[j + 1:]
-                   if (g.started_at if g.started_at is not None else g.planned[0]) > started), default=math.inf)
-        back = series.back_within(healed, nxt, tol.path, tol.coord) if math.isfinite(healed) else None
+        back = series.back_within(healed, starts, tol.path, tol.coord) if math.isfinite(healed) else None
         out.append({"index": f.index, "kind": f.kind, "robots": f.robots, "what": f.text,
                     "started_at": round(started, 3),
                     "healed_at": round(healed, 3) if math.isfinite(healed) else None,
@@ -103,17 +101,16 @@ def fault_report(s: Scenario, faults: dict[int, Fault], series: Series) -> list[
 def reconfiguration_report(s: Scenario, formations: list[Formation], faults: dict[int, Fault],
                            series: Series) -> list[dict]:
     """Each reconfiguration: when it applied, and when the fleet was within tolerance of the new
-    formation (up to the next one, the next fault's start, or the end); time_to_formation_s is
-    the difference."""
+    formation before the next one applies (metrics.back_within); time_to_formation_s is the
+    difference."""
     tol, period = s.spec.tolerances, 1.0 / s.spec.network.rate_hz
     forms = formations[1:]
     starts = [f.started_at if f.started_at is not None else f.planned[0] for f in faults.values()]
     out = []
     for j, f in enumerate(forms):
         applied = f.tick * period
-        until = min([forms[j + 1].tick * period] if j + 1 < len(forms) else [math.inf])
-        until = min([until, *(t for t in starts if t > applied)])
-        back = series.back_within(applied, until, tol.path, tol.coord)
+        until = forms[j + 1].tick * period if j + 1 < len(forms) else math.inf
+        back = series.back_within(applied, starts, tol.path, tol.coord, until)
         out.append({"seq": f.seq, "overrides": f.overrides, "what": f.what, "applied_at": round(applied, 3),
                     "back_within_tolerance_at": None if back is None else round(back, 3),
                     "time_to_formation_s": None if back is None else round(back - applied, 3),

@@ -17,6 +17,7 @@ behaviour's errors and the leader's count, and only a complete sample can be wit
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -69,12 +70,13 @@ class Series:
                                     [self.coord_max(k) for k in range(n)], tol_path, tol_coord,
                                     [self.complete(k) for k in range(n)]) if n else None
 
-    def back_within(self, after: float, until: float, tol_path: float, tol_coord: float) -> float | None:
+    def back_within(self, after: float, starts: Sequence[float], tol_path: float, tol_coord: float,
+                    until: float = math.inf) -> float | None:
         """dgvf.core.metrics.back_within: after a heal at ``after``, the first complete sample
-        from which no reported error leaves the tolerances before ``until``."""
+        from which no reported error leaves the tolerances until the next of ``starts`` after it."""
         n = len(self)
         return metrics.back_within(self.t, [self.exceeds(k, tol_path, tol_coord) for k in range(n)],
-                                   [self.complete(k) for k in range(n)], after, until)
+                                   [self.complete(k) for k in range(n)], after, starts, until)
 
     def within(self, tol_path: float, tol_coord: float, complete: bool = True) -> list[bool]:
         """Per sample: every reported error within both tolerances, at least one robot reported,

@@ -545,7 +545,7 @@ def test_two_sites_come_back_within_tolerance_after_a_kill_and_a_cut_link(contai
     assert summary["agents"]["restarts"] >= 1  # robot 2 came back
     # the faults are in the data: robot 2 sent nothing while killed; site b reached no one while cut off
     series = recovery.read(run.out / "recording.rrd")
-    assert series.back_within(0.0, 8.0, 5e-3, 1e-2) is not None  # converged before the kill
+    assert series.back_within(0.0, [8.0], 5e-3, 1e-2, until=8.0) is not None  # converged before the kill
     killed = [series.path[k][2] for k, t in enumerate(series.t) if 9.5 <= t <= 10.5]
     assert killed and all(math.isnan(v) for v in killed), killed
     cut = [series.path[k][3:] for k, t in enumerate(series.t) if 25.5 <= t <= 29.5]

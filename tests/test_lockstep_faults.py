@@ -112,3 +112,32 @@ def test_a_live_reconfiguration_switches_every_robot_at_one_tick_and_a_restarted
     assert ok[(t >= rc["back_within_tolerance_at"]) & (t < 20.0)].all()  # the new formation, held
     [fault] = summary["faults"]
     assert fault["recovery_s"] is not None and ok[t >= fault["back_within_tolerance_at"]].all()
+
+
+def test_overlapping_nested_and_back_to_back_faults_each_have_their_recovery():
+    """A router restart overlapped by a partition, a kill inside a partition, a kill followed at
+    once by a pause: each fault's recovery is the first time after its own heal from which the
+    fleet stays within tolerance until a later fault starts, whatever the others do (the first
+    and the fifth were reported as never when the search stopped at the next fault's start)."""
+    schedule = ("faults.schedule=["
+                "{kind='router_restart', at=8.0, duration=4.0},"
+                "{kind='partition', at=9.0, duration=6.0, groups=[[0,1],[2,3,4]]},"
+                "{kind='partition', at=22.0, duration=8.0, groups=[[0,1,2],[3,4]]},"
+                "{kind='kill', at=24.0, duration=2.0, robots=[4]},"
+                "{kind='kill', at=38.0, duration=3.0, robots=[1]},"
+                "{kind='pause', at=41.0, duration=3.0, robots=[3]}]")
+    fleet = Lockstep(CIRCLE, ["duration=54", schedule])
+    summary = fleet.run()
+    assert summary["status"] == "completed"
+    faults = summary["faults"]
+    assert [f["kind"] for f in faults] == ["router_restart", "partition", "partition", "kill", "kill", "pause"]
+    for f in faults:
+        assert f["back_within_tolerance_at"] is not None and f["recovery_s"] <= 8.0, f
+    back = [f["back_within_tolerance_at"] for f in faults]
+    assert back[0] == back[1] and back[0] > faults[1]["healed_at"]  # overlapping: back together
+    assert faults[3]["healed_at"] < back[3] < faults[2]["healed_at"] <= back[2]  # nested: back while still cut
+    assert faults[5]["started_at"] < back[4] <= back[5]  # back to back: found after the next one began
+    t, ok = within(summary, fleet)
+    for f in faults:  # held until a later fault starts
+        later = min((g["started_at"] for g in faults if g["started_at"] > f["back_within_tolerance_at"]), default=99)
+        assert ok[(t >= f["back_within_tolerance_at"]) & (t < later)].all(), f

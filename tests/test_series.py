@@ -20,14 +20,34 @@ def test_back_within_tolerance_is_the_first_complete_sample_after_the_heal_that_
             [0.001, nan], [0.001, 0.002], [nan, 0.001], [0.001, 0.001]]
     for k, p in enumerate(path):
         s.add(float(k), p, [[0.001]], nan, sum(not math.isnan(v) for v in p))
-    assert s.back_within(3.0, 9.0, 5e-3, 1e-2) == 7.0  # 4 is within but 5 is not; 6 is incomplete
-    assert s.back_within(3.0, 5.0, 5e-3, 1e-2) == 4.0  # the next fault's start is not in it
-    assert s.back_within(3.0, 6.0, 5e-3, 1e-2) is None
-    assert s.back_within(0.0, 1.0, 5e-3, 1e-2) == 0.0
+    assert s.back_within(3.0, [9.0], 5e-3, 1e-2) == 7.0  # 4 is within but 5 is not; 6 is incomplete
+    assert s.back_within(3.0, [5.0], 5e-3, 1e-2) == 4.0  # held until the next fault: 5 is its doing
+    assert s.back_within(0.0, [1.0], 5e-3, 1e-2) == 0.0
+    assert s.back_within(3.0, [9.0], 5e-3, 1e-2, until=6.0) is None  # a formation replaced at 6
     s.coord[8] = [[0.02]]  # a reported coordination error out of tolerance resets it
-    assert s.back_within(3.0, math.inf, 5e-3, 1e-2) == 9.0
+    assert s.back_within(3.0, [], 5e-3, 1e-2) == 9.0
     assert s.peak(2.0, 3.0) == (0.5, 0.001)
     assert s.converged_at(5e-3, 1e-2) == 9.0
+
+
+def test_a_faults_recovery_is_found_whatever_the_other_faults_do():
+    """Overlapping, nested and back-to-back faults: each one's recovery is the first time after
+    its own heal from which the fleet stays within tolerance until a fault that starts later."""
+    s = Series(1)
+    bad = {11, 12, 13, 14, 15, 16, 17, 21, 22}  # disturbed 11-17 and 21-22 (a fault at 21)
+    for k in range(30):
+        s.add(float(k), [0.5 if k in bad else 0.001], [[0.001]], math.nan, 1)
+    tol = 5e-3, 1e-2
+    # a router restart 10-14 overlapped by a partition 11-17: back at 18 for both
+    assert s.back_within(14.0, [10.0, 11.0, 21.0], *tol) == 18.0
+    assert s.back_within(17.0, [10.0, 11.0, 21.0], *tol) == 18.0
+    # a kill 12-13 nested in a partition 11-17: the kill's recovery waits for the partition's heal
+    assert s.back_within(13.0, [11.0, 12.0, 21.0], *tol) == 18.0
+    # back to back: a kill 10-15 and a pause 15-17
+    assert s.back_within(15.0, [10.0, 15.0, 21.0], *tol) == 18.0
+    # the fault at 21 starts after the fleet was back and does not undo it; a disturbance that
+    # no fault explains does
+    assert s.back_within(17.0, [11.0], *tol) == 23.0
 
 
 def test_every_behaviour_and_the_leader_count():
@@ -71,10 +91,10 @@ def test_the_recording_read_back_judges_a_run_as_the_monitor_did(tmp_path, name,
     tol = summary["tolerances"]
     assert rounded(ours.converged_at(tol["path"], tol["coord"]), 6) == summary["converged_at"]
     [fault] = summary["faults"]
-    back = ours.back_within(fault["healed_at"], math.inf, tol["path"], tol["coord"])
+    back = ours.back_within(fault["healed_at"], [], tol["path"], tol["coord"])
     assert rounded(back, 3) == fault["back_within_tolerance_at"]
     # w1 and w2 alone (as two readers had it) call the fleet back sooner, or back at all
     two = Series(ours.robots, ours.t, ours.path, [c[:2] for c in ours.coord],
                  [math.nan] * len(ours), ours.reported)
-    early = two.back_within(fault["healed_at"], math.inf, tol["path"], tol["coord"])
+    early = two.back_within(fault["healed_at"], [], tol["path"], tol["coord"])
     assert early is not None and (back is None or early < back), (early, back)

@@ -50,16 +50,25 @@ def converged_at(times: Sequence[float], path_max: Sequence[float],
 
 
 def back_within(times: Sequence[float], exceeds: Sequence[bool], complete: Sequence[bool],
-                heal: float, until: float) -> float | None:
+                heal: float, starts: Sequence[float] = (), until: float = math.inf) -> float | None:
     """After a fault healed at ``heal``: the first complete sample time from which no reported
-    error leaves the tolerances before ``until`` (the next fault's start; inf: the end); None if
-    there is none. ``exceeds[k]``: a reported error of sample k is out of tolerance. A sample
-    with reports missing (late under load, or a robot being cut off as the next fault starts)
-    says nothing either way: it neither counts as back nor resets the recovery."""
+    error leaves the tolerances until the next disturbance starts after it (``starts``: the
+    start times of every fault of the run) or the end; None if there is none before ``until``
+    (a reconfiguration's formation is judged only until the next one replaces it).
+
+    Whatever other faults do: one that started before the fleet was back (overlapping, nested
+    or back to back) only delays the answer, and one that starts after it does not undo it.
+    ``exceeds[k]``: a reported error of sample k is out of tolerance. A sample with reports
+    missing (late under load, or a robot being cut off as the next fault starts) says nothing
+    either way: it neither counts as back nor resets the recovery."""
     t_back = None
     for t, bad, full in zip(times, exceeds, complete, strict=True):
-        if t < heal - 1e-9 or t >= until - 1e-9:
+        if t < heal - 1e-9:
             continue
+        if t >= until - 1e-9:
+            break
+        if t_back is not None and any(t_back < s <= t + 1e-9 for s in starts):
+            return t_back  # held until the next disturbance
         if bad:
             t_back = None
         elif t_back is None and full:
