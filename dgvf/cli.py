@@ -67,7 +67,7 @@ def cmd_sim(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from dgvf.runtime.argtypes import positive
+    from dgvf.runtime.argtypes import out_dir, positive
 
     parser = argparse.ArgumentParser(
         prog="dgvf", description="Distributed guiding vector fields: formations, enclosing and "
@@ -86,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="a scenario file or a built-in name (see `dgvf list`)")
     p.add_argument("--duration", type=positive, help="simulated seconds (default: the scenario's)")
     p.add_argument("--summary", type=Path, help="write the summary JSON here")
-    p.add_argument("--plot", type=Path, metavar="DIR", help="write PNG figures into DIR")
+    p.add_argument("--plot", type=lambda text: Path(out_dir(text)), metavar="DIR", help="write PNG figures into DIR")
     _scenario_args(p)
     p.set_defaults(func=cmd_sim)
 

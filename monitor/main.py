@@ -199,6 +199,13 @@ class Monitor:
                 missing = sorted(set(range(s.count)) - set(obs.last.states))
                 self.say(f"t = {self.until:g} s reached, but {len(missing)} of {s.count} robots did not "
                     f"report at the end ({', '.join(map(str, missing[:20]))})")
+            holding = sorted(i for i, st in obs.last.states.items() if st.holding) if obs.last else []
+            if state == "completed" and holding:
+                # a robot whose loop guard refuses its steps is not doing what the scenario says
+                state = "failed"
+                self.say(f"t = {self.until:g} s reached, but robots {', '.join(map(str, holding[:20]))} were "
+                         "holding their last good state at the end: their loop guard refused the steps "
+                         "(messages.guard_events; each agent's log says why)")
         elif not stopped:
             state = "failed"   # gave up: no telemetry by the end
         for smp in obs.ready(final=True):

@@ -21,6 +21,22 @@ DGVF = [sys.executable, "-m", "dgvf.cli"]
     (["run", "paper-experiment-circle", "--time-scale", "0"], "--time-scale: must be a finite number above zero"),
     (["agent", "--scenario", "paper-experiment-circle", "--id", "0", "--time-scale", "nan"], "--time-scale"),
     (["monitor", "--scenario", "paper-experiment-circle", "--record", "."], "is a directory; give a file"),
+    # finite but absurd: once refused only by a warning, and limits of inf and nan turned the
+    # receivers' reachability check off
+    (["check", "paper-experiment-circle", "--set", "gains.k=1e308"], "gains.k: Expected `float` <= 1000000.0"),
+    (["run", "paper-experiment-circle", "--set", "gains.kc2=1e9"], "gains.kc2: Expected `float` <= 1000000.0"),
+    (["check", "paper-experiment-circle", "--set", "speeds.w2=-1e300"], "speeds.w2: Expected `float` >= -1000000.0"),
+    (["check", "paper-experiment-circle", "--set", "groups[0].count=100000"],
+     "groups[0].count: Expected `int` <= 1000"),  # (checking it took minutes)
+    (["run", "paper-experiment-circle", "--time-scale", "1e9"], "--time-scale: at most 100 simulated seconds"),
+    (["run", "paper-experiment-circle", "--out", __file__], f"--out: {__file__} is a file; give a directory"),
+    (["sim", "paper-experiment-circle", "--plot", __file__], f"--plot: {__file__} is a file"),
+    (["run", "paper-experiment-circle", "--zenoh-config", "/no/such.json5"],
+     "--zenoh-config: /no/such.json5: no such file"),
+    (["run", "paper-experiment-circle", "--credentials", "/no/such"], "--credentials: /no/such: no such directory"),
+    (["target", "--scenario", "paper-experiment-circle", "--credentials", __file__], f"{__file__}: not a directory"),
+    (["router", "--config", "/no/router.json5"], "--config: /no/router.json5: no such file"),
+    (["run", "/"], "error: /: is a directory; give a scenario file (.toml) or a built-in name"),
 ])
 def test_bad_arguments_and_values_exit_2_with_the_key(args, text):
     proc = subprocess.run([*DGVF, *args], capture_output=True, text=True, timeout=60)

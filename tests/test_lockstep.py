@@ -80,3 +80,15 @@ def test_a_fleet_in_lock_step_runs_the_same_way_every_time():
     # every message of every neighbour: an agent first sends at tick 1 (at tick 0 it has no target
     # position yet), and the statistics at tick 240 count what arrived by then, from ticks 1..239
     assert one["messages"]["sent"] == 5 * 8 * 30 and one["messages"]["received"] == 5 * 2 * (8 * 30 - 1)
+
+
+def test_a_run_whose_robots_hold_their_state_is_failed_not_completed():
+    """Every robot's loop guard refuses every step (w further from nominal than the limit allows
+    from the start): the robots report throughout, holding, and the run is failed, saying so
+    (it once ended completed while no robot moved)."""
+    fleet = Lockstep("paper-experiment-circle", ["duration=3", "limits.w_deviation=1e-3"])
+    summary = fleet.run()
+    assert summary["status"] == "failed" and summary["agents"]["holding"] == [0, 1, 2, 3, 4]
+    assert summary["agents"]["reporting"] == 5 and summary["messages"]["guard_events"] > 0
+    assert any("robots 0, 1, 2, 3, 4 were holding their last good state at the end" in line
+               for line in fleet.logs["monitor"])

@@ -20,7 +20,7 @@ import math
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 #: Functions an expression may call (all smooth on their domains; abs, floor, min... are not C2).
@@ -109,10 +109,7 @@ def compile_function(text: str, variables: tuple[str, ...], xp,
 
 def evaluate(text: str, values: Mapping[str, float], parameters: Mapping[str, float] = ()) -> float:
     """Evaluate once with floats, e.g. an offset ``"2*pi*i/10"`` for robot ``i``."""
-    from dgvf.core.backend import SCALAR
-
-    names = tuple(values)
-    fn = compile_function(text, names, SCALAR, parameters)
+    fn = _scalar_function(text, tuple(values), tuple(dict(parameters).items()))
     try:
         value = float(fn(*values.values()))
     except (ValueError, ZeroDivisionError, OverflowError) as e:
@@ -120,6 +117,15 @@ def evaluate(text: str, values: Mapping[str, float], parameters: Mapping[str, fl
     if not math.isfinite(value):
         raise ExpressionError(f"{text!r} is not finite at {dict(values)}")
     return value
+
+
+@lru_cache(maxsize=256)
+def _scalar_function(text: str, names: tuple[str, ...], parameters: tuple) -> Callable:
+    """compile_function with floats, compiled once per expression (a group's offset expression is
+    evaluated once per robot)."""
+    from dgvf.core.backend import SCALAR
+
+    return compile_function(text, names, SCALAR, dict(parameters))
 
 
 # --- exact derivatives --------------------------------------------------------------------------

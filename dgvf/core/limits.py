@@ -97,6 +97,13 @@ def derive(s: Scenario) -> Limits:
                     df_min_nonzero[k] = min(df_min_nonzero[k], speed)
         return sampled[key]
 
+    radius: dict = {}  # id(jets) -> the largest |p| of the curve's samples, once per curve
+
+    def farthest(jets) -> float:
+        if id(jets) not in radius:
+            radius[id(jets)] = max(math.sqrt(sum(x * x for x in p[:n])) for p, _, _ in jets)
+        return radius[id(jets)]
+
     for g in s.groups:
         ids = range(g.start, g.stop)
         # the nominal w range of the run, for the group: from the smallest start to the largest end
@@ -109,7 +116,7 @@ def derive(s: Scenario) -> Limits:
             for k in range(1, m):
                 c = dyn.curves[k]
                 jets = sample(c, 0.0, c.period, k) if c.period else sample(c, *ranges[k], k)
-                extent += max(math.sqrt(sum(x * x for x in p[:n])) for p, _, _ in jets)
+                extent += farthest(jets)
                 orbits.append(jets)
             reach = max(reach, extent)
             if dyn.curves[0] is not None:

@@ -28,6 +28,39 @@ def finite(text: str) -> float:
     return v
 
 
+#: simulated seconds per wall second: above this the agents would tick faster than any machine
+#: runs them (30 Hz x 100 = 3000 ticks a second each), and a run would end before it started
+MAX_TIME_SCALE = 100.0
+
+
+def time_scale(text: str) -> float:
+    v = positive(text)
+    if v > MAX_TIME_SCALE:
+        raise argparse.ArgumentTypeError(f"at most {MAX_TIME_SCALE:g} simulated seconds per wall second, not {text}")
+    return v
+
+
+def existing_file(text: str) -> str:
+    p = Path(text)
+    if not p.is_file():
+        raise argparse.ArgumentTypeError(f"{text}: {'is a directory' if p.is_dir() else 'no such file'}")
+    return text
+
+
+def existing_dir(text: str) -> str:
+    p = Path(text)
+    if not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {'not a directory' if p.exists() else 'no such directory'}")
+    return text
+
+
+def out_dir(text: str) -> str:
+    """A directory to write into: made if missing, but not a file that is already there."""
+    if Path(text).exists() and not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file; give a directory")
+    return text
+
+
 def recording_file(text: str) -> str:
     p = Path(text)
     if p.is_dir():

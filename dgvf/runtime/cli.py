@@ -6,14 +6,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dgvf.runtime.argtypes import finite, positive, recording_file
+from dgvf.runtime.argtypes import existing_dir, existing_file, finite, out_dir, positive, recording_file, time_scale
 from dgvf.runtime.net import DEFAULT_ENDPOINT
 
 
 def _network(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--credentials", metavar="DIR",
+    p.add_argument("--credentials", metavar="DIR", type=existing_dir,
                    help="present this process's certificate from DIR (mutual TLS; `dgvf credentials`)")
-    p.add_argument("--zenoh-config", metavar="FILE",
+    p.add_argument("--zenoh-config", metavar="FILE", type=existing_file,
                    help="a Zenoh JSON5 configuration to start from (default: $ZENOH_CONFIG if set)")
 
 
@@ -21,7 +21,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", required=True, help="a scenario file or a built-in name")
     p.add_argument("--connect", action="append", metavar="ENDPOINT",
                    help=f"Zenoh router endpoint (repeatable; default {DEFAULT_ENDPOINT})")
-    p.add_argument("--time-scale", type=positive, default=1.0, metavar="X",
+    p.add_argument("--time-scale", type=time_scale, default=1.0, metavar="X",
                    help="simulated seconds per wall second (default 1)")
     p.add_argument("--epoch", type=finite, help="UNIX time of simulated t = 0 (default: ask the launcher)")
     p.add_argument("--exit-with-parent", type=int, metavar="PID", help="exit when process PID is gone")
@@ -141,7 +141,7 @@ def add_commands(sub) -> None:
     p = sub.add_parser("router", help="run an embedded Zenoh router")
     p.add_argument("--listen", action="append", metavar="ENDPOINT",
                    help=f"endpoint to listen on (repeatable; default {DEFAULT_ENDPOINT}, or the file's)")
-    p.add_argument("--config", help="a Zenoh JSON5 configuration file (ACL, authentication, ...)")
+    p.add_argument("--config", type=existing_file, help="a Zenoh JSON5 configuration file (ACL, authentication, ...)")
     p.add_argument("--exit-with-parent", type=int, metavar="PID", help="exit when process PID is gone")
     p.set_defaults(func=cmd_router)
 
@@ -177,11 +177,11 @@ def add_commands(sub) -> None:
     p = sub.add_parser("run", help="run a scenario with every robot its own process")
     p.add_argument("scenario", help="a scenario file or a built-in name (see `dgvf list`)")
     p.add_argument("--duration", type=positive, help="simulated seconds (default: the scenario's)")
-    p.add_argument("--time-scale", type=positive, default=1.0, metavar="X",
+    p.add_argument("--time-scale", type=time_scale, default=1.0, metavar="X",
                    help="simulated seconds per wall second (default 1)")
     p.add_argument("--record", type=recording_file, help="the Rerun recording (default OUT/recording.rrd)")
     p.add_argument("--summary", help="the summary JSON (default OUT/summary.json)")
-    p.add_argument("--out", help="directory for the recording, summary and logs (default out/NAME-TIME)")
+    p.add_argument("--out", type=out_dir, help="directory for the recording, summary and logs (default out/NAME-TIME)")
     p.add_argument("--delay-ms", type=positive, help="inject this delay on every link (ms, netem's delay)")
     p.add_argument("--jitter-ms", type=positive, help="... with this jitter (ms)")
     p.add_argument("--loss-pct", type=finite, help="inject this loss on every link (percent)")

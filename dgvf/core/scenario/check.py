@@ -27,7 +27,7 @@ import numpy as np
 
 from dgvf.core.backend import array_backend
 from dgvf.core.graph import format_ids
-from dgvf.core.scenario import Scenario
+from dgvf.core.scenario import Scenario, ScenarioError
 from dgvf.core.scenario.links import dead_links
 
 
@@ -172,6 +172,11 @@ def analyse(s: Scenario) -> Report:
     from dgvf.core.limits import derive
 
     lim = derive(s)
+    if not all(map(math.isfinite, (*lim.w_deviation, *lim.w_rate))):
+        # the receivers' reachability check would be off: refuse the scenario rather than run blind
+        raise ScenarioError(s.source, "gains", "the gains, speeds and curves give receive limits of "
+                            f"{', '.join(f'{v:.3g}' for v in (*lim.w_deviation, *lim.w_rate))}: "
+                            "every one must be finite")
     lo, hi = lim.workspace
     r.facts.append(("limits", f"receivers refuse w further than {', '.join(f'{w:.3g}' for w in lim.w_deviation)} "
                     f"from nominal or moving faster than {', '.join(f'{v:.3g}' for v in lim.w_rate)}/s beyond "

@@ -32,6 +32,8 @@ def load(path_or_name: str | Path, overrides: list[str] = ()) -> Scenario:
     syntax (a bare word is a string): ``robot.heading_law=proportional``, ``groups[0].k=2``.
     """
     path = Path(path_or_name)
+    if path.is_dir():
+        raise ScenarioError(str(path), "", "is a directory; give a scenario file (.toml) or a built-in name")
     if path.is_file():
         source, text, base = str(path), _read(path), path.resolve().parent
     elif str(path_or_name) in builtin_names():

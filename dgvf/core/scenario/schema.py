@@ -15,6 +15,14 @@ from msgspec import Meta, Struct
 Positive = Annotated[float, Meta(gt=0)]
 NonNegative = Annotated[float, Meta(ge=0)]
 Percent = Annotated[float, Meta(ge=0, le=100)]
+#: gains (1/s) and parametric speeds: a bound well past any robot's (1e6/s: steps of microseconds),
+#: so that a mistyped exponent is refused here instead of making the derived limits inf or nan
+MAX_GAIN = 1e6
+Gain = Annotated[float, Meta(gt=0, le=MAX_GAIN)]
+CoordGain = Annotated[float, Meta(ge=0, le=MAX_GAIN)]
+Speed = Annotated[float, Meta(ge=-MAX_GAIN, le=MAX_GAIN)]
+#: robots in a fleet: every robot is its own process (and the check resolves each one)
+MAX_ROBOTS = 1000
 Vector = Annotated[list[float], Meta(min_length=2, max_length=3)]
 Name = Annotated[str, Meta(pattern=r"^[A-Za-z0-9_-]+$", min_length=1, max_length=64)]
 
@@ -154,14 +162,14 @@ class Robot(_Strict, kw_only=True):
 
 
 class Gains(_Strict, kw_only=True):
-    k: Positive | list[Positive] = 1.0  # path gains k_j (1/s): one value or one per axis
-    kc1: NonNegative = 1.0              # coordination gains
-    kc2: NonNegative = 1.0
+    k: Gain | list[Gain] = 1.0  # path gains k_j (1/s): one value or one per axis
+    kc1: CoordGain = 1.0        # coordination gains
+    kc2: CoordGain = 1.0
 
 
 class Speeds(_Strict, kw_only=True):
-    w1: float = 0.0  # desired parametric speed w1*' (1/s)
-    w2: float = 0.0
+    w1: Speed = 0.0  # desired parametric speed w1*' (1/s)
+    w2: Speed = 0.0
 
 
 class Estimator(_Strict, kw_only=True):
@@ -192,12 +200,12 @@ class GroupBehaviour(_Strict, kw_only=True):
 
 class Group(_Strict, kw_only=True):
     name: Name
-    count: Annotated[int, Meta(ge=1, le=1_000_000)]
+    count: Annotated[int, Meta(ge=1, le=MAX_ROBOTS)]
     orbit: Curve                       # g(w2)
     interception: Interception | None = None   # overrides the scenario's f
     w1_offset: PerRobot = 0.0          # reference configuration w1*_i
     w2_offset: PerRobot = 0.0
-    k: Positive | list[Positive] | None = None  # overrides gains.k
+    k: Gain | list[Gain] | None = None  # overrides gains.k
     robot: Robot | None = None         # overrides [robot]
     initial: Initial | None = None     # overrides [initial] key by key
     behaviours: dict[str, GroupBehaviour] = msgspec.field(default_factory=dict)  # by name
@@ -212,8 +220,8 @@ class Behaviour(_Strict, kw_only=True):
 
     name: Name
     curve: Curve | None = None         # the default f_k of every group
-    speed: float = 0.0                 # w_k*' (1/s)
-    kc: NonNegative = 1.0              # consensus gain kc_k
+    speed: Speed = 0.0                 # w_k*' (1/s)
+    kc: CoordGain = 1.0                # consensus gain kc_k
     offset: PerRobot = 0.0             # reference configuration w*_k,i
     initial: PerRobot = 0.0            # w_k at t = 0
 
@@ -306,7 +314,7 @@ class Leader(_Strict, kw_only=True):
     """The target as a virtual leader of the w1 consensus (its path known: a pinned target)."""
 
     robots: list[Annotated[int, Meta(ge=0)]] | None = None  # robots that hear it (None: all)
-    kc: NonNegative | None = None                           # gain kc_L (None: gains.kc1)
+    kc: CoordGain | None = None                             # gain kc_L (None: gains.kc1)
 
 
 class Target(_Strict, kw_only=True):

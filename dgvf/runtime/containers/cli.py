@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from dgvf.runtime.argtypes import positive
+from dgvf.runtime.argtypes import out_dir, positive, time_scale
 
 
 def _site(text: str) -> tuple[str, list[int]]:
@@ -47,9 +47,10 @@ def add_command(sub) -> None:
     p.add_argument("--site", action="append", type=_site, metavar="NAME=IDS",
                    help="put these robots in site NAME (b..z; repeatable; the others stay in site a)")
     p.add_argument("--duration", type=positive, help="simulated seconds (default: the scenario's)")
-    p.add_argument("--time-scale", type=positive, default=1.0, metavar="X",
+    p.add_argument("--time-scale", type=time_scale, default=1.0, metavar="X",
                    help="simulated seconds per wall second (default 1)")
-    p.add_argument("--out", help="results folder (default out/NAME-containers), replaced only by a complete run")
+    p.add_argument("--out", type=out_dir,
+                   help="results folder (default out/NAME-containers), replaced only by a complete run")
     p.add_argument("--base-image", metavar="IMAGE",
                    help="build on this Python 3.11 image (e.g. python:3.11-slim) instead of the Debian one")
     p.add_argument("--start-timeout", type=positive, metavar="S",

@@ -4,8 +4,9 @@ The recording's error series (dgvf.monitor.series: every behaviour's coordinatio
 leader's, as the monitor judges them) give, for each fault, its peak errors and its recovery:
 the first *complete* sample (every robot reported) at or after its heal that is within the
 scenario's tolerances, after which no reported error leaves them until the next fault starts
-after it (or the recording ends): a fault that starts before the fleet is back only delays it. A sample with reports missing says nothing either way (a report late
-under load, or a robot cut off), so it neither counts as back nor resets the recovery.
+after it (or the recording ends): a fault that starts before the fleet is back only delays it.
+A sample with reports missing says nothing either way (a report late under load, or a robot
+cut off), so it neither counts as back nor resets the recovery.
 """
 
 from __future__ import annotations
