@@ -54,7 +54,7 @@ class Observer:
         self.clock = clock   # dgvf.runtime.clock: what "now" is for the inputs' admission
         self.n = s.n
         self.edges = s.graph.edges
-        self.telemetry_ticks = max(1, round(s.spec.network.rate_hz / s.spec.network.telemetry_hz))
+        self.telemetry_ticks = s.telemetry_ticks
         self.period = 1.0 / s.spec.network.rate_hz
         # silence that closes a sample (s): 1 s, and at least two periods, since a staggered robot
         # reports up to a period after the grid
@@ -136,12 +136,15 @@ class Observer:
         if self.t_now is not None and msg.t_sim > self.t_now + self.lead:
             return self.validator.reject("from the future")
         f = self.faults.get(msg.index)
-        if f is not None and msg.phase in ("start", "heal") and msg.phase not in f.seen:
-            f.seen.add(msg.phase)
-            if msg.phase == "start":
-                f.started_at = msg.t_sim
-            else:
-                f.healed_at = msg.t_sim
+        if f is None or msg.phase not in ("start", "heal"):
+            return None  # not a fault of this scenario's schedule
+        if msg.phase in f.seen:
+            return None  # the launcher repeats its events (dgvf.runtime.injector)
+        f.seen.add(msg.phase)
+        if msg.phase == "start":
+            f.started_at = msg.t_sim
+        else:
+            f.healed_at = msg.t_sim
         level = "WARN" if msg.phase == "start" else "INFO"
         return self.event(msg.t_sim, level, msg.text)
 

@@ -16,7 +16,8 @@ from .series import Series
 
 @dataclass
 class Fault:
-    """A scheduled fault as the monitor saw it: planned window, and the launcher's actual times."""
+    """A scheduled fault as the monitor saw it: planned window, and the launcher's actual times
+    (from its events; None until it announces them)."""
 
     index: int
     kind: str
@@ -80,21 +81,22 @@ def age_quantiles(s: Scenario, hist: list[int]) -> dict:
 
 
 def fault_report(s: Scenario, faults: dict[int, Fault], series: Series) -> list[dict]:
-    """Each scheduled fault: when it started and healed, and when the fleet was back within
-    tolerance after its heal, whatever the other faults do (metrics.back_within)."""
+    """Each scheduled fault: its planned window; when the launcher said it started and healed
+    (None: it did not say, so the fault is not reported as executed); and when the fleet was back
+    within tolerance after the heal, whatever the other faults do (metrics.back_within)."""
     tol = s.spec.tolerances
     faults = sorted(faults.values(), key=lambda f: f.planned[0])
     starts = [f.started_at if f.started_at is not None else f.planned[0] for f in faults]
     out = []
-    for f, started in zip(faults, starts, strict=True):
-        healed = f.healed_at if f.healed_at is not None else f.planned[1]
-        back = series.back_within(healed, starts, tol.path, tol.coord) if math.isfinite(healed) else None
+    for f in faults:
+        healed = f.healed_at
+        back = series.back_within(healed, starts, tol.path, tol.coord) if healed is not None else None
         out.append({"index": f.index, "kind": f.kind, "robots": f.robots, "what": f.text,
-                    "started_at": round(started, 3),
-                    "healed_at": round(healed, 3) if math.isfinite(healed) else None,
+                    "planned": [round(t, 3) if math.isfinite(t) else None for t in f.planned],
+                    "started_at": None if f.started_at is None else round(f.started_at, 3),
+                    "healed_at": None if healed is None else round(healed, 3),
                     "back_within_tolerance_at": None if back is None else round(back, 3),
-                    "recovery_s": None if back is None else round(back - healed, 3),
-                    "times_from_launcher": bool(f.seen)})
+                    "recovery_s": None if back is None else round(back - healed, 3)})
     return out
 
 

@@ -72,7 +72,7 @@ def test_process_faults_heal_and_each_recovery_counts_from_its_heal():
     faults = {f["kind"]: f for f in summary["faults"]}
     assert set(faults) == {"kill", "pause", "router_restart", "target_blackout"}
     for f in faults.values():
-        assert f["times_from_launcher"] and f["healed_at"] is not None, f
+        assert f["started_at"] is not None and f["healed_at"] is not None, f
         assert f["recovery_s"] is not None and f["recovery_s"] <= 5.0, f
     assert summary["agents"]["restarts"] == 1 and summary["agents"]["restarted"] == {"2": 1}
     assert any("resumed at x = (" in line for line in fleet.logs["agent-2"])   # not from its start pose

@@ -119,3 +119,18 @@ def test_a_restarted_robot_is_one_restart_told_by_its_incarnation():
     # robot 2 went back to incarnation 1 at tick 12 and to 9 again at 18: each change is a restart
     assert summary["agents"]["restarted"] == {"2": 3} and summary["agents"]["restarts"] == 3
     assert [e["text"] for e in summary["events"]].count("agent 2 restarted (new incarnation 00000009)") == 2
+
+
+def test_a_fault_is_reported_as_executed_only_when_the_launcher_said_so_and_each_event_counts_once():
+    s = load(CIRCLE, ["faults.schedule=[{kind='kill', at=10.0, duration=3.0, robots=[2]}]"])
+    obs = Observer(s)
+    [fault] = obs.summary()["faults"]
+    assert fault["planned"] == [10.0, 13.0] and fault["started_at"] is None and fault["healed_at"] is None
+    start = P.encode(P.Event(P.VERSION, 10.02, WALL0, 0, "kill", "start", [2], "fault 0 starts: kill"))
+    assert obs.add_event(start) == "fault 0 starts: kill"
+    assert obs.add_event(start) is None   # the launcher's repeat: neither recorded nor counted again
+    stranger = P.encode(P.Event(P.VERSION, 11.0, WALL0, 7, "kill", "start", [1], "fault 7 starts: kill"))
+    assert obs.add_event(stranger) is None  # no fault 7 in the schedule
+    [fault] = obs.summary()["faults"]
+    assert fault["started_at"] == 10.02 and fault["healed_at"] is None and fault["recovery_s"] is None
+    assert len(obs.events) == 1

@@ -139,7 +139,7 @@ def test_scheduled_faults_heal_and_the_fleet_is_back_within_tolerance(tmp_path):
     log2 = (tmp_path / "logs" / "agent-2.log").read_text()
     for f in faults.values():
         why = json.dumps({"fault": f, "agents": summary["agents"], "final": summary.get("final")}) + "\n" + log2
-        assert f["times_from_launcher"] and f["healed_at"] is not None, why
+        assert f["started_at"] is not None and f["healed_at"] is not None, why
         assert f["recovery_s"] is not None and f["recovery_s"] <= 8.0, why
     # a router restart is not N agent restarts; the killed robot is the one restart
     assert summary["agents"]["restarts"] == 1 and summary["agents"]["restarted"] == {"2": 1}

@@ -8,6 +8,9 @@ isolate, link) are applied by the agents themselves; the injector only announces
 
 Every start and heal is published as an ``Event`` on the swarm's events key (the monitor
 records it and measures when the fleet was back within tolerance) and kept for the summary.
+The events so far are published again every REPEAT seconds: one sent while the router is down
+(a partition that starts during a router restart) is lost, and the monitor reports a fault as
+executed only once it has heard so; it takes each event once.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ from dataclasses import dataclass, field
 from dgvf.runtime import protocol
 from dgvf.runtime.clock import WALL
 from dgvf.runtime.schedule import PROCESS_KINDS, Window
+
+REPEAT = 1.0  # wall seconds between two repeats of the events so far
 
 
 @dataclass(order=True)
@@ -42,6 +47,12 @@ class Injector:
         self.pending.sort()
         self.done: list[dict] = []
         self._late_events: list[tuple[float, protocol.Event]] = []
+        self._published: list[protocol.Event] = []
+        self._next_repeat = clock.now() + REPEAT
+
+    def _publish(self, event: protocol.Event) -> None:
+        self._published.append(event)
+        self.publish(event)
 
     def due(self, t_sim: float) -> None:
         """Execute every action due by simulated time t_sim."""
@@ -50,7 +61,16 @@ class Injector:
         now = self.clock.now()
         for item in [e for e in self._late_events if e[0] <= now]:
             self._late_events.remove(item)
-            self.publish(item[1])
+            self._publish(item[1])
+        if now >= self._next_repeat:
+            self._next_repeat = now + REPEAT
+            for event in self._published:
+                self.publish(event)
+
+    def not_executed(self, until: float) -> list[dict]:
+        """The starts and heals planned before simulated time ``until`` that are still pending."""
+        return [{"index": a.window.index, "kind": a.window.kind, "phase": a.phase, "planned": round(a.t, 3)}
+                for a in self.pending if a.t < until]
 
     def _execute(self, a: Action, t_sim: float) -> None:
         w, kind = a.window, a.window.kind
@@ -63,12 +83,12 @@ class Injector:
                           "planned": round(a.t, 3), "text": text})
         self.say(f"t = {t_sim:.1f} s: {text}")
         if a.phase == "start":  # told before it happens: a killed router carries nothing
-            self.publish(event)
+            self._publish(event)
         if kind in PROCESS_KINDS and self._process(w, kind, a.phase, t_sim):
             # the router just came back: give every session a moment to reconnect first
             self._late_events.append((self.clock.now() + 1.5, event))
         elif a.phase == "heal":
-            self.publish(event)
+            self._publish(event)
 
     def _process(self, w: Window, kind: str, phase: str, t_sim: float) -> bool:
         sup = self.sup

@@ -40,6 +40,8 @@ from dgvf.runtime.schedule import windows
 from dgvf.runtime.supervisor import Supervisor
 
 RUN_ID_ENV = "DGVF_RUN_ID"
+#: wall seconds between two rounds of the launcher's loop (faults, commands, deaths, progress)
+POLL = 0.05
 
 
 def wait_for_port(port: int, timeout: float, alive) -> bool:
@@ -304,7 +306,7 @@ class Launcher:
             if time.time() > end + 20.0:
                 say("the monitor did not finish within 20 s of the end; stopping it")
                 return
-            time.sleep(0.05)
+            time.sleep(POLL)
 
     def stop(self) -> None:
         """The monitor first (it writes the summary on SIGTERM), agents and target next, the router
@@ -336,8 +338,13 @@ class Launcher:
             self.supervise(stop)
         finally:
             self.stop()
+        # what the schedule planned before the end that the run ended without (a monitor on another
+        # clock ends it early); the last round of the loop may fall just before the end
+        not_executed = (self.injector.not_executed(self.s.spec.duration - 2 * POLL * self.options.time_scale)
+                        if self.injector else [])
         return finish(self.s, self.summary_path, self.record, self.logs, self.sup,
-                      self.injector.done if self.injector else [], self.robots_alive, self.interrupted)
+                      self.injector.done if self.injector else [], self.robots_alive, self.interrupted,
+                      not_executed)
 
 
 def run(scenario: str, overrides: list[str], options: RunOptions | None = None) -> int:

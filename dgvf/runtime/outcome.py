@@ -52,6 +52,9 @@ def report(data: dict) -> list[str]:
                         else ""))
     for fault in data.get("faults", []):
         back = fault.get("back_within_tolerance_at")
+        if fault["started_at"] is None:
+            lines.append(f"  fault {fault['index']} ({fault['what']}): not executed")
+            continue
         lines.append(f"  fault {fault['index']} ({fault['what']}): started {fault['started_at']} s, healed "
                      f"{fault['healed_at']} s, back within tolerance "
                      + ("never" if back is None else f"at {back} s ({fault['recovery_s']} s after the heal)"))
@@ -90,8 +93,12 @@ class LiveStatus:
 
 
 def finish(s: Scenario, summary_path: Path, record: str, logs: Path, sup, executed: list,
-           robots_alive: set[str], interrupted: bool) -> int:
-    """Merge the launcher's view into the monitor's summary, print it, and choose the exit status."""
+           robots_alive: set[str], interrupted: bool, not_executed: list = ()) -> int:
+    """Merge the launcher's view into the monitor's summary, print it, and choose the exit status.
+
+    Completed means: the monitor says so, every robot runs at the end, every fault planned before
+    the end was executed, and the monitor closed every sample from t = 0 to the end (the launcher
+    never restarts it), so a monitor that believed another clock cannot call a short run complete."""
     try:
         data = json.loads(summary_path.read_text())
     except (OSError, ValueError):
@@ -101,17 +108,28 @@ def finish(s: Scenario, summary_path: Path, record: str, logs: Path, sup, execut
     lost = sorted(robots - robots_alive, key=lambda n: int(n.split("-")[1]))
     died = [f"{h['process']} (pid {h['pid']}) exit code {h['exit_code']} at t = {h['t']} s"
             for h in sup.history if h["event"] == "died"]
+    planned = s.planned_samples(s.spec.duration)
+    covered = data.get("samples", {}).get("total", 0)
     if interrupted:
         status = "interrupted"
     elif lost:
         status = "failed"
         died.append(f"not running at the end: {', '.join(lost)}")
+    elif not_executed:
+        status = "failed"
+        say("the run ended before its schedule did: " + "; ".join(
+            f"fault {a['index']} ({a['kind']}) {a['phase']} planned at t = {a['planned']} s" for a in not_executed))
+    elif covered < planned:
+        status = "failed"
+        say(f"the monitor closed {covered} of the {planned} samples from t = 0 to {s.spec.duration:g} s: "
+            "the run did not cover its time (was the monitor on another clock?)")
     elif data.get("status") != "completed":
         status = "failed"
     else:
         status = "completed"
     data["status"] = status
     data["processes"] = {"died": died, "history": sup.history, "faults_executed": executed,
+                         "faults_not_executed": list(not_executed),
                          "logs": str(logs), "pids": sup.pids}
     summary_path.write_text(json.dumps(data, indent=2) + "\n")
     for line in report(data):

@@ -109,6 +109,17 @@ class Scenario:
         return len(self.w_ref)
 
     @property
+    def telemetry_ticks(self) -> int:
+        """Ticks between two telemetry samples (the monitor closes one sample per telemetry tick)."""
+        return max(1, round(self.spec.network.rate_hz / self.spec.network.telemetry_hz))
+
+    def planned_samples(self, until: float) -> int:
+        """How many samples a run to ``until`` has after t = 0, complete or not: one per telemetry
+        tick, up to the first at or after ``until``."""
+        step = self.telemetry_ticks / self.spec.network.rate_hz
+        return math.ceil(until / step - 1e-9)
+
+    @property
     def w1_ref(self) -> list[float]:
         return self.w_ref[0]
 
