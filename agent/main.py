@@ -465,7 +465,7 @@ def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, tim
         net = ZenohTransport(session)
         agent.attach(net)
         if epoch is None:
-            epoch = fetch_epoch(net, agent.keys.epoch, stop, lambda text: log(i, text))
+            epoch = fetch_epoch(net, agent.keys, stop, lambda text: log(i, text))
         if epoch is not None:
             # after subscribing to commands, so that none falls between the answer and the subscription
             config = fleet_config(agent.keys, net, timeout=0.5)

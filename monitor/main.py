@@ -15,7 +15,7 @@ from pathlib import Path
 
 from dgvf.core.metrics import write_summary
 from dgvf.core.scenario import Scenario
-from dgvf.runtime import protocol
+from dgvf.runtime import protocol, signing
 from dgvf.runtime.clock import WALL
 from dgvf.runtime.net import Stop, believable_epoch, open_session
 from dgvf.runtime.transport import ZenohTransport
@@ -66,8 +66,8 @@ class Status:
 class EpochQuery:
     """Asks the launcher for the epoch without blocking the loop (a query every half second)."""
 
-    def __init__(self, session, key: str):
-        self.session, self.key = session, key
+    def __init__(self, session, keys: protocol.Keys, run_key: bytes | None = None):
+        self.session, self.key, self.swarm, self.run_key = session, keys.epoch, keys.swarm, run_key
         self.replies = None
         self.asked = 0.0
         self.validator = protocol.Validator()
@@ -87,7 +87,7 @@ class EpochQuery:
             self.replies = None
             return None
         if reply is not None and reply.ok is not None:
-            value = self.validator.epoch(reply.ok.payload.to_bytes())
+            value = self.validator.epoch(reply.ok.payload.to_bytes(), self.run_key, self.swarm)
             if believable_epoch(value, time.time()):
                 return value
         return None
@@ -107,10 +107,10 @@ class Monitor:
     telemetry came (a fleet that is gone must not keep the monitor waiting)."""
 
     def __init__(self, s: Scenario, time_scale: float = 1.0, loader=None, until: float | None = None,
-                 recording=None, clock=WALL, poll: float = 0.05, say=say):
+                 recording=None, clock=WALL, poll: float = 0.05, say=say, run_key: bytes | None = None):
         self.s, self.time_scale, self.until, self.clock, self.poll = s, time_scale, until, clock, poll
         self.say = say
-        self.obs = Observer(s, time_scale, loader, clock)
+        self.obs = Observer(s, time_scale, loader, clock, run_key)
         self.recording = recording
         self.epoch: float | None = None
         self.finished = False     # the sample at `until` was closed
@@ -231,7 +231,8 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
             say(f"serving the recording on every interface (0.0.0.0), ports 9876 (gRPC) and "
                 f"9090 (web viewer): http://127.0.0.1:9090/?url={recording.url} from this host, "
                 f"or `rerun --connect {recording.url}`")
-    monitor = Monitor(s, time_scale, loader, until, recording)
+    run_key = signing.run_key()
+    monitor = Monitor(s, time_scale, loader, until, recording, run_key=run_key)
     session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
                            announce=say)
     display = Status(status)
@@ -239,7 +240,7 @@ def run(s: Scenario, connect: list[str], record: str | None = None, summary: str
     try:
         net = ZenohTransport(session)
         monitor.attach(net)
-        asking = EpochQuery(session, protocol.Keys(s.name).epoch) if epoch is None else None
+        asking = EpochQuery(session, protocol.Keys(s.name), run_key) if epoch is None else None
         if epoch is not None:
             monitor.begin(epoch)
         from dgvf.runtime.reconfig import fleet_config

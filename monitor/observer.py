@@ -49,9 +49,11 @@ from .series import Series
 
 
 class Observer:
-    def __init__(self, scenario: Scenario, time_scale: float = 1.0, loader=None, clock=WALL):
+    def __init__(self, scenario: Scenario, time_scale: float = 1.0, loader=None, clock=WALL,
+                 run_key: bytes | None = None):
         s = self.s = scenario
         self.clock = clock   # dgvf.runtime.clock: what "now" is for the inputs' admission
+        self.run_key = run_key  # with it, only the launcher's tagged events count (dgvf.runtime.signing)
         self.n = s.n
         self.edges = s.graph.edges
         self.telemetry_ticks = s.telemetry_ticks
@@ -130,7 +132,7 @@ class Observer:
 
     def add_event(self, payload: bytes) -> str | None:
         """A fault event from the launcher; returns its text for the recording."""
-        msg = self.validator.event(payload)
+        msg = self.validator.event_from(payload, self.run_key, self.s.name)
         if msg is None:
             return None
         if self.t_now is not None and msg.t_sim > self.t_now + self.lead:

@@ -130,6 +130,6 @@ class Plant:
 def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
         parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None) -> int:
     plant, stop = Plant(s, time_scale), Stop(parent_pid)
-    if serve(plant, connect, epoch, protocol.Keys(s.name).epoch, stop, credentials, zenoh_config, log):
+    if serve(plant, connect, epoch, protocol.Keys(s.name), stop, credentials, zenoh_config, log):
         plant.report(stop.reason)
     return 0

@@ -75,6 +75,6 @@ def run(s: Scenario, connect: list[str], epoch: float | None = None, time_scale:
     if s.spec.target is None:
         say(f"{s.name} has no [target] section")
         return 2
-    serve(Target(s, time_scale), connect, epoch, protocol.Keys(s.name).epoch, Stop(parent_pid), credentials,
+    serve(Target(s, time_scale), connect, epoch, protocol.Keys(s.name), Stop(parent_pid), credentials,
           zenoh_config, say)
     return 0

@@ -64,7 +64,8 @@ def test_the_images_carry_every_package_the_project_installs():
 ROOT = Path(__file__).resolve().parents[1]
 PLUMBING = ("dgvf.runtime.admission", "dgvf.runtime.argtypes", "dgvf.runtime.clock", "dgvf.runtime.faults",
             "dgvf.runtime.net", "dgvf.runtime.protocol", "dgvf.runtime.reconfig", "dgvf.runtime.robot_io",
-            "dgvf.runtime.ros2", "dgvf.runtime.schedule", "dgvf.runtime.security", "dgvf.runtime.transport")
+            "dgvf.runtime.ros2", "dgvf.runtime.schedule", "dgvf.runtime.security", "dgvf.runtime.signing",
+            "dgvf.runtime.transport")
 PROCESSES = ("dgvf.agent", "dgvf.target", "dgvf.plant", "dgvf.monitor")
 
 

@@ -134,3 +134,20 @@ def test_a_fault_is_reported_as_executed_only_when_the_launcher_said_so_and_each
     [fault] = obs.summary()["faults"]
     assert fault["started_at"] == 10.02 and fault["healed_at"] is None and fault["recovery_s"] is None
     assert len(obs.events) == 1
+
+
+def test_with_the_run_key_a_strangers_events_change_nothing_and_are_counted():
+    """A stranger's early heal and invented fault (they once moved a 1.6 s recovery to 3.9 s and
+    added faults to the summary) are refused by a monitor that has the run key."""
+    from dgvf.runtime import signing
+
+    key = bytes.fromhex(signing.new_key())
+    s = load(CIRCLE, ["faults.schedule=[{kind='kill', at=10.0, duration=3.0, robots=[2]}]"])
+    obs = Observer(s, run_key=key)
+    start = P.Event(P.VERSION, 10.02, WALL0, 0, "kill", "start", [2], "fault 0 starts: kill")
+    early_heal = P.Event(P.VERSION, 10.5, WALL0, 0, "kill", "heal", [2], "fault 0 heals: kill")
+    assert obs.add_event(P.encode(early_heal)) is None
+    assert obs.add_event(P.encode(P.signed_event(start, s.name, key))) == "fault 0 starts: kill"
+    [fault] = obs.summary()["faults"]
+    assert fault["started_at"] == 10.02 and fault["healed_at"] is None
+    assert obs.summary()["messages"]["rejected_at_monitor"] == {"not from the launcher": 1}

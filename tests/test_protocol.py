@@ -57,6 +57,31 @@ def test_a_start_signal_that_is_not_a_finite_time_is_refused(payload, reason):
     assert v.epoch(b"1765000000.25") == 1765000000.25
 
 
+def test_with_the_run_key_only_the_launchers_start_signal_and_events_are_believed():
+    """The launcher tags its epoch reply and its events under the run key (dgvf.runtime.signing):
+    a believable epoch or event from anyone else, an old run's tag, or another fleet's, is refused."""
+    from dgvf.runtime import signing
+
+    key, other = bytes.fromhex(signing.new_key()), bytes.fromhex(signing.new_key())
+    reply = signing.epoch_reply(1765000000.25, "circle", key)
+    v = p.Validator()
+    assert v.epoch(reply, key, "circle") == 1765000000.25
+    assert v.epoch(reply) == 1765000000.25                       # a process without the key reads it too
+    for forged in (b"1765000000.25", signing.epoch_reply(1765000000.25, "circle", other),
+                   signing.epoch_reply(1765000000.25, "star", key), reply.replace(b"25 ", b"26 ")):
+        assert v.epoch(forged, key, "circle") is None and v.last == "not from the launcher"
+    assert v.epoch(b"1765000000.25 zz", key, "circle") is None and v.last == "malformed"
+    assert len(reply) <= p.MAX_EPOCH_BYTES
+    event = p.Event(p.VERSION, 10.0, 1765000010.0, 0, "kill", "start", [2], "fault 0 starts")
+    signed = p.signed_event(event, "circle", key)
+    assert v.event_from(p.encode(signed), key, "circle") == signed
+    assert v.event_from(p.encode(event), None, "circle") == event  # without a key: as before
+    early_heal = msgspec.structs.replace(signed, phase="heal")      # a stranger edits a real one
+    for forged in (event, p.signed_event(event, "circle", other), early_heal):
+        assert v.event_from(p.encode(forged), key, "circle") is None and v.last == "not from the launcher"
+    assert v.rejected["not from the launcher"] == 7
+
+
 def test_keys_and_ids():
     k = p.Keys("swarm-1")
     assert k.coord(5) == "dgvf/swarm-1/agent/5/coord"

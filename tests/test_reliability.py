@@ -83,11 +83,18 @@ def test_attacks_on_a_running_fleet_are_counted_and_leave_it_within_tolerance(tm
     assert processes_with(env) == []
 
 
-def test_start_signals_that_are_not_a_time_are_ignored(tmp_path):
-    """A stranger answering the start query with nan, inf or a time 1e6 s ahead: the agent waits
-    for a believable epoch and starts with it."""
+def test_start_signals_that_are_not_a_time_or_not_the_launchers_are_ignored(tmp_path):
+    """A stranger answering the start query with nan, inf or a time 1e6 s ahead: the agents wait
+    for a believable epoch. An agent started by hand starts with any believable one; an agent
+    the launcher started (the run key in its environment) ignores a believable but unsigned one
+    (a stranger's: once believed by every agent, it ended the run early) and starts only with
+    the one tagged under its run key (dgvf.runtime.signing)."""
+    from dgvf.runtime import signing
+
     env = run_env()
     procs = Processes(env)
+    run_key = signing.new_key()
+    launched = Processes(dict(env, **{signing.RUN_KEY_ENV: run_key}))
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     try:
@@ -97,21 +104,31 @@ def test_start_signals_that_are_not_a_time_are_ignored(tmp_path):
         try:
             att = Attacker(session, CIRCLE)
             att.fake_epoch([*NOT_A_TIME, far_future_epoch()])
-            agent = procs.start(["agent", "--scenario", CIRCLE, "--id", "0", "--connect", endpoint],
-                                tmp_path / "agent.log")
-            log = tmp_path / "agent.log"
-            assert wait_until(lambda: "ignored a start signal" in log.read_text(), 30), log.read_text()
-            assert "running as pid" not in log.read_text()
+            by_hand = procs.start(["agent", "--scenario", CIRCLE, "--id", "0", "--connect", endpoint],
+                                  tmp_path / "agent-0.log")
+            child = launched.start(["agent", "--scenario", CIRCLE, "--id", "1", "--connect", endpoint],
+                                   tmp_path / "agent-1.log")
+            logs = [tmp_path / "agent-0.log", tmp_path / "agent-1.log"]
+            for log in logs:
+                assert wait_until(lambda log=log: "ignored a start signal" in log.read_text(), 30), log.read_text()
+                assert "running as pid" not in log.read_text()
             epoch = time.time() + 1.0
-            real = session.declare_queryable(f"dgvf/{CIRCLE}/epoch",
-                                             lambda q: q.reply(q.key_expr, repr(epoch).encode()))
-            assert wait_until(lambda: "running as pid" in log.read_text(), 30), log.read_text()
-            assert agent.poll() is None
-            real.undeclare()
+            unsigned = session.declare_queryable(f"dgvf/{CIRCLE}/epoch",
+                                                 lambda q: q.reply(q.key_expr, repr(epoch).encode()))
+            assert wait_until(lambda: "running as pid" in logs[0].read_text(), 30), logs[0].read_text()
+            assert wait_until(lambda: "not from the launcher" in logs[1].read_text(), 30), logs[1].read_text()
+            assert "running as pid" not in logs[1].read_text()
+            reply = signing.epoch_reply(epoch, CIRCLE, bytes.fromhex(run_key))
+            signed = session.declare_queryable(f"dgvf/{CIRCLE}/epoch", lambda q: q.reply(q.key_expr, reply))
+            assert wait_until(lambda: "running as pid" in logs[1].read_text(), 30), logs[1].read_text()
+            assert by_hand.poll() is None and child.poll() is None
+            for q in (unsigned, signed):
+                q.undeclare()
             att.close()
         finally:
             session.close()
     finally:
+        launched.stop()
         procs.stop()
     assert processes_with(env) == []
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dgvf.core.scenario import load
-from dgvf.runtime import protocol
+from dgvf.runtime import protocol, signing
 from dgvf.runtime.net import Stop, free_port, open_session
 from dgvf.runtime.outcome import EXIT_FAILED, EXIT_INTERRUPTED, LiveStatus, finish, say
 from dgvf.runtime.schedule import windows
@@ -103,6 +103,9 @@ class Launcher:
         if options.duration is not None:
             self.overrides.append(f"duration={float(options.duration)}")
         self.epoch: float | None = None
+        # this run's key: its children get it in their environment and believe only the start
+        # signal and the events tagged under it (dgvf.runtime.signing)
+        self.run_key = bytes.fromhex(signing.new_key())
         self.interrupted = False
         self.up: set[int] = set()            # agents whose liveliness token is there
         self.sup: Supervisor | None = None
@@ -176,8 +179,9 @@ class Launcher:
         all before this process opens a Zenoh session (a fork after one hangs the child)."""
         s, o = self.s, self.options
         # Every child carries the run's id in its environment (inherited if set: tests use it to
-        # find every process of a run).
-        env = dict(os.environ, **{RUN_ID_ENV: os.environ.get(RUN_ID_ENV) or uuid.uuid4().hex})
+        # find every process of a run), and the run key.
+        env = dict(os.environ, **{RUN_ID_ENV: os.environ.get(RUN_ID_ENV) or uuid.uuid4().hex,
+                                  signing.RUN_KEY_ENV: self.run_key.hex()})
         self.sup = Supervisor(self.logs, env, o.restart, fork_agents=o.agent_start == "fork",
                               preload=(self.scenario, self.overrides))
         if o.router is None and not self.start_router():
@@ -272,7 +276,7 @@ class Launcher:
         from dgvf.runtime.injector import Injector
 
         self.epoch = time.time() + 0.5
-        self._epoch_reply = repr(self.epoch).encode()
+        self._epoch_reply = signing.epoch_reply(self.epoch, self.s.name, self.run_key)
         self.store.started(self.epoch)
         say(f"all {self.s.count} agents up; start (sim time runs {self.options.time_scale:g}x wall time "
             f"for {self.s.spec.duration:g} s)")
@@ -282,8 +286,10 @@ class Launcher:
             self.sup.history.append({"t": round(t, 3), "process": "router", "event": "restarted",
                                      "why": "scheduled", "pid": self.sup.get("router").pid})
 
-        self.injector = Injector(self.windows, self.sup, lambda ev: self.events.put(protocol.encode(ev)), say,
-                                 respawn_router)
+        def publish(event: protocol.Event) -> None:
+            self.events.put(protocol.encode(protocol.signed_event(event, self.s.name, self.run_key)))
+
+        self.injector = Injector(self.windows, self.sup, publish, say, respawn_router)
         self.status = LiveStatus(self.summary_path, self.s.spec.duration) if sys.stderr.isatty() else None
 
     def supervise(self, stop: Stop) -> None:

@@ -140,7 +140,7 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-def serve(loop, connect: list[str], epoch: float | None, epoch_key: str, stop: Stop, credentials=None,
+def serve(loop, connect: list[str], epoch: float | None, keys, stop: Stop, credentials=None,
           config_file: str | None = None, announce=None) -> bool:
     """The network shell of a process loop (the target's, the plant's): a client session, the
     loop attached to it (dgvf.runtime.transport), the epoch (asked of the launcher unless given),
@@ -154,7 +154,7 @@ def serve(loop, connect: list[str], epoch: float | None, epoch_key: str, stop: S
         net = ZenohTransport(session)
         loop.attach(net)
         if epoch is None:
-            epoch = fetch_epoch(net, epoch_key, stop, announce)
+            epoch = fetch_epoch(net, keys, stop, announce)
             if epoch is None:
                 return False
         loop.begin(epoch)
@@ -173,28 +173,34 @@ def believable_epoch(value: float | None, now: float) -> bool:
     return value is not None and now - EPOCH_MAX_AGE <= value <= now + EPOCH_HORIZON
 
 
-def fetch_epoch(net, key: str, stop: Stop, announce=None) -> float | None:
-    """Ask ``key`` (the launcher's queryable) over ``net`` (dgvf.runtime.transport) for the
-    shared epoch until it answers or we stop.
+def fetch_epoch(net, keys, stop: Stop, announce=None, run_key: bytes | None = None) -> float | None:
+    """Ask the launcher's queryable (``keys.epoch``, dgvf.runtime.protocol.Keys) over ``net``
+    (dgvf.runtime.transport) for the shared epoch until it answers or we stop.
 
     The launcher answers once every agent is up, which is the start barrier; an agent that
     starts later (a restart) gets the same epoch at once. A reply that is not a finite time
-    between a week ago and two minutes ahead is not believed (and told once).
+    between a week ago and two minutes ahead is not believed (told once per reason), nor, for a process
+    the launcher started (its run key in the environment, dgvf.runtime.signing), one that is not
+    tagged under that key.
     """
+    from dgvf.runtime import signing
     from dgvf.runtime.protocol import Validator
 
+    key = keys.epoch
+    secret = run_key if run_key is not None else signing.run_key()
     validator = Validator()
-    told_wait = told_bad = False
+    told_wait, told = False, set()
     started = time.monotonic()
     while not stop.stopped:
         for payload in net.query(key, 0.5):
-            value = validator.epoch(payload)
+            value = validator.epoch(payload, secret, keys.swarm)
             if believable_epoch(value, time.time()):
                 return value
-            if not told_bad and announce is not None:
+            why = validator.last if value is None else "not a believable time"
+            if why not in told and announce is not None:
                 announce(f"ignored a start signal on {key}: "
-                         f"{validator.last if value is None else f'epoch {value!r} is not believable'}")
-                told_bad = True
+                         f"{why if value is None else f'epoch {value!r} is not believable'}")
+                told.add(why)
         if not told_wait and announce is not None and time.monotonic() - started > 1.0:
             announce(f"waiting for the start signal on {key}: `dgvf run` gives it once every agent "
                      "is up; without a launcher, give every process the same --epoch UNIX_TIME")

@@ -55,6 +55,7 @@ from dgvf.runtime.protocol.messages import (
     Stats,
     encode,
     overrides_problem,
+    signed_event,
 )
 from dgvf.runtime.protocol.validate import Validator
 
@@ -95,4 +96,5 @@ __all__ = [
     "latency_bin",
     "new_incarnation",
     "overrides_problem",
+    "signed_event",
 ]

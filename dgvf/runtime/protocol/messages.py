@@ -10,7 +10,7 @@ MAX_COORD_BYTES = 96
 MAX_POSE_BYTES = 96
 MAX_EVENT_BYTES = 1024
 MAX_TELEMETRY_BYTES = 65536
-MAX_EPOCH_BYTES = 64
+MAX_EPOCH_BYTES = 96  # the epoch as text and a 128-bit tag in hex
 MAX_RECONFIG_BYTES = 8192
 MAX_OVERRIDES = 64        # overrides a reconfiguration may carry
 MAX_OVERRIDE_CHARS = 1024
@@ -158,6 +158,7 @@ class Event(msgspec.Struct, array_like=True, frozen=True):
     phase: str                # "start" or "heal"
     robots: list[int]
     text: str
+    mac: bytes = b""          # the launcher's tag under the run key (dgvf.runtime.signing)
 
 
 class Reconfigure(msgspec.Struct, array_like=True, frozen=True):
@@ -194,6 +195,20 @@ _encoder = msgspec.msgpack.Encoder()
 
 def encode(msg) -> bytes:
     return _encoder.encode(msg)
+
+
+def signed_event(event: Event, swarm: str, key: bytes | None) -> Event:
+    """The event with its tag under the run key (unchanged without a key)."""
+    from dgvf.runtime import signing
+
+    if key is None:
+        return event
+    return msgspec.structs.replace(event, mac=signing.tag(key, "event", swarm, event_body(event)))
+
+
+def event_body(event: Event) -> bytes:
+    """What an event's tag covers: the whole event but the tag."""
+    return encode(msgspec.structs.replace(event, mac=b""))
 
 
 def overrides_problem(items: list[str]) -> str | None:

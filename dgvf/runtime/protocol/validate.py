@@ -9,6 +9,7 @@ from collections import Counter
 
 import msgspec
 
+from dgvf.runtime import signing
 from dgvf.runtime.protocol.histograms import AGE_BINS, LATENCY_EDGES_MS
 from dgvf.runtime.protocol.messages import (
     MAX_COORD_BYTES,
@@ -31,6 +32,7 @@ from dgvf.runtime.protocol.messages import (
     Sensed,
     State,
     Stats,
+    event_body,
     overrides_problem,
 )
 
@@ -200,14 +202,26 @@ class Validator:
             return self.reject("malformed")
         return msg
 
-    def epoch(self, payload: bytes) -> float | None:
-        """The launcher's start signal: the epoch as text (UNIX seconds)."""
+    def epoch(self, payload: bytes, key: bytes | None = None, swarm: str = "") -> float | None:
+        """The launcher's start signal: the epoch as text (UNIX seconds), then its tag in hex.
+        With this run's key (dgvf.runtime.signing) only a reply tagged under it is believed."""
         if len(payload) > MAX_EPOCH_BYTES:
             return self.reject("too large")
+        text, _, mac = payload.partition(b" ")
         try:
-            value = float(payload.decode("ascii"))
+            value = float(text.decode("ascii"))
+            mac = bytes.fromhex(mac.decode("ascii"))
         except (UnicodeDecodeError, ValueError):
             return self.reject("malformed")
         if not math.isfinite(value):
             return self.reject("not finite")
+        if key is not None and not signing.valid(key, "epoch", swarm, text, mac):
+            return self.reject("not from the launcher")
         return value
+
+    def event_from(self, payload: bytes, key: bytes | None, swarm: str) -> Event | None:
+        """``event``, and with this run's key only one the launcher tagged."""
+        msg = self.event(payload)
+        if msg is not None and key is not None and not signing.valid(key, "event", swarm, event_body(msg), msg.mac):
+            return self.reject("not from the launcher")
+        return msg
