@@ -106,7 +106,8 @@ class Agent:
             spec = link_spec(faults, i, j)
             imp = LinkImpairment(spec, seed, i, j, time_scale) if spec.active else None
             ref = s.references(j)
-            self.links.append(Link(j, ref, CoordAdmission(limits, speeds, ref, lead, self.period), imp,
+            admission = CoordAdmission(limits, speeds, ref, lead, self.period, net.neighbour_timeout)
+            self.links.append(Link(j, ref, admission, imp,
                                    loss_gap_limit=gap_limit, loss_silence=silence,
                                    schedule=LinkSchedule(ws, i, j, seed, time_scale, network=not external_faults),
                                    rejected=self.rejected))
@@ -115,8 +116,8 @@ class Agent:
         leader = s.leader
         if leader is not None and leader.hears(i):
             ref = (leader.start,)
-            self.leader_link = Link(-1, ref, CoordAdmission(limits, (leader.rate,), ref, lead, self.period),
-                                    None, loss_gap_limit=gap_limit, rejected=self.rejected)
+            admission = CoordAdmission(limits, (leader.rate,), ref, lead, self.period, net.neighbour_timeout)
+            self.leader_link = Link(-1, ref, admission, None, loss_gap_limit=gap_limit, rejected=self.rejected)
         self.table = NeighbourTable(self.links, speeds, net.neighbour_timeout, net.prediction == "nominal",
                                     self.period)
         # network.trigger = "event": publish w only when the neighbours' prediction of it is off

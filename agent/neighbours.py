@@ -115,7 +115,7 @@ class Link:
         dropped = self.cut + sum(imp.dropped for imp in self._impairments())
         duplicated = sum(imp.duplicated for imp in self._impairments())
         return LinkStats(self.sender, self.received, self.lost, self.rejected, dropped, duplicated,
-                         self.stale, list(self.latency), list(self.age))
+                         self.stale, list(self.latency), list(self.age), self.admission.incarnations)
 
 
 class NeighbourTable:

@@ -31,7 +31,7 @@ class Fault:
 
 def message_report(s: Scenario, stats: dict[int, protocol.Stats], rejected_at_monitor: dict) -> dict:
     """The summary's ``messages``: the agents' own counters (their latest Stats), summed, and per link."""
-    sent = received = lost = rejected = dropped = duplicated = stale = 0
+    sent = received = lost = rejected = dropped = duplicated = stale = incarnations = 0
     ticks = late = skipped = guard = filtered = sidesteps = 0
     reasons: Counter[str] = Counter()
     latency = protocol.empty_histogram()
@@ -53,17 +53,20 @@ def message_report(s: Scenario, stats: dict[int, protocol.Stats], rejected_at_mo
             dropped += link.dropped_by_faults
             duplicated += link.duplicated
             stale += link.stale
+            incarnations += link.incarnations
             latency = [a + b for a, b in zip(latency, link.latency, strict=True)]
             age = [a + b for a, b in zip(age, link.age, strict=True)]
             links[f"{link.sender}->{i}"] = {
                 "received": link.received, "lost": link.lost, "rejected": link.rejected,
-                "dropped_by_faults": link.dropped_by_faults,
+                "dropped_by_faults": link.dropped_by_faults, "incarnations": link.incarnations,
                 "latency_ms": _quantiles(link.latency), "age_ms": age_quantiles(s, link.age)}
         rejected = sum(reasons.values())
     return {
         "sent": sent, "received": received, "lost": lost, "rejected": rejected,
         "rejected_by_reason": dict(sorted(reasons.items())),
         "dropped_by_faults": dropped, "duplicated": duplicated, "stale": stale,
+        # changes of incarnation the receivers admitted: a robot's restart, seen by each neighbour
+        "incarnations": incarnations,
         "latency_ms": _quantiles(latency), "information_age_ms": age_quantiles(s, age),
         # a deadline is on time if its tick started within half a period; skipped ones were not
         "ticks": {"total": ticks, "late": late, "skipped": skipped,

@@ -60,11 +60,29 @@ def test_a_jump_no_robot_can_make_is_refused_until_time_makes_it_possible(adm):
     assert feed(adm, coord(2, 11.0, nominal(11.0) + 50.0), 11.0) is None
 
 
-def test_a_restarted_sender_is_believed_at_once(adm):
+def test_a_restarted_sender_is_believed_once_its_old_incarnation_is_silent_and_counted():
+    adm = CoordAdmission(LIMITS, SPEEDS, REF, lead=0.1, period=0.04, silence=0.5)
     assert feed(adm, coord(500, 20.0, nominal(20.0)), 20.0) is None
-    # a new incarnation starts its sequence again, from its neighbours' consensus, anywhere in range
-    assert feed(adm, coord(0, 20.04, nominal(20.04) + 30.0, inc=99), 20.04) is None
-    assert feed(adm, coord(1, 20.08, nominal(20.08) + 30.0, inc=99), 20.08) is None
+    # killed at 20 s, started again 3 s later: it starts its sequence again, wherever it resumed
+    # (its state file, or its scenario start) as long as it could have got there (20/s x 3 s)
+    assert feed(adm, coord(0, 23.0, nominal(23.0) + 30.0, inc=99), 23.0) is None
+    assert feed(adm, coord(1, 23.04, nominal(23.04) + 30.0, inc=99), 23.04) is None
+    assert adm.incarnations == 1
+    # killed again and back 1 s later, but somewhere it could not have reached in 1 s
+    assert feed(adm, coord(0, 24.04, nominal(24.04) + 60.0, inc=7), 24.04) == "unreachable"
+
+
+def test_fresh_incarnations_on_a_live_senders_key_are_refused():
+    """Identity churn: a publisher that starts a new incarnation with every message was checked
+    only for range and time, so in-range lies (w2 + 1) moved the fleet off its path. While the
+    real sender speaks, no new incarnation is believed, however plausible its values."""
+    adm = CoordAdmission(LIMITS, SPEEDS, REF, lead=0.1, period=0.04, silence=0.5)
+    for k in range(200):
+        t = 0.04 * k
+        assert feed(adm, coord(k, t, nominal(t)), t) is None                          # the real robot
+        assert feed(adm, coord(0, t + 0.01, nominal(t) + 1.0, inc=1000 + k), t + 0.01) == \
+            "incarnation still speaking"                                               # the churner
+    assert adm.incarnations == 0 and adm.current == 1
 
 
 def test_replays_of_an_incarnation_are_refused(adm):

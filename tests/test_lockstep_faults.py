@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dgvf.runtime import protocol
 from dgvf.runtime.lockstep import Lockstep
 
 CIRCLE = "paper-experiment-circle"
@@ -141,3 +142,33 @@ def test_overlapping_nested_and_back_to_back_faults_each_have_their_recovery():
     for f in faults:  # held until a later fault starts
         later = min((g["started_at"] for g in faults if g["started_at"] > f["back_within_tolerance_at"]), default=99)
         assert ok[(t >= f["back_within_tolerance_at"]) & (t < later)].all(), f
+
+
+def test_a_churner_on_a_live_robots_key_changes_nothing_and_a_real_restart_still_counts():
+    """A stranger publishes on robot 2's key at the control rate from 8 to 18 s, every message a
+    fresh incarnation with w2 + 1 (in range, so once believed: the fleet was moved 100 times off
+    its tolerance). Every one is refused while robot 2 speaks; robot 2, killed at 20 s and back
+    at 23 s, is believed again and counted as one change of incarnation by each receiver."""
+    fleet = Lockstep(CIRCLE, ["duration=32", "faults.schedule=[{kind='kill', at=20.0, duration=3.0, robots=[2]}]"])
+    s, sent = fleet.s, []
+
+    def churn(k: int) -> None:
+        t = 8.0 + k / 30.0
+        w = [s.speeds[m] * t + s.references(2)[m] for m in range(s.m)]
+        w[1] += 1.0
+        msg = protocol.Coord(protocol.VERSION, 2, 1_000_000 + k, 0, t, fleet.clock.now(), w)
+        fleet.bus.put(fleet.keys.coord(2), protocol.encode(msg))
+        sent.append(k)
+
+    for k in range(300):
+        fleet.script.at(8.0 + k / 30.0, lambda k=k: churn(k))
+    summary = fleet.run()
+    assert summary["status"] == "completed" and len(sent) == 300
+    m = summary["messages"]
+    receivers = s.graph.out_neighbours[2]
+    assert m["rejected_by_reason"]["incarnation still speaking"] == 300 * len(receivers)
+    assert m["incarnations"] == len(receivers)          # the kill's restart, once per receiver
+    t, ok = within(summary, fleet)
+    assert ok[(t >= 7.0) & (t < 20.0)].all()            # converged, and the churn moved nothing
+    [fault] = summary["faults"]
+    assert fault["recovery_s"] is not None and ok[t >= fault["back_within_tolerance_at"]].all()

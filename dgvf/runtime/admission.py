@@ -13,13 +13,19 @@ receiver can expect (dgvf.core.limits), so that no message can stop or steer a r
   further than the top speed allows (plus measurement noise);
 - sequence: within an incarnation, sequence numbers only increase, so a replay is refused, and
   by at most one per period of the sender since its last admitted message, so one forged number
-  cannot make every later real message look like a replay.
+  cannot make every later real message look like a replay;
+- a new incarnation (a restarted sender) only once the current one has been silent for
+  ``silence`` (network.neighbour_timeout: a live sender speaks more often than that), and only
+  with a value reachable from the last one admitted from the key, whichever incarnation sent
+  it. So nobody can take over a live robot's key by starting fresh incarnations, and a key
+  changes incarnation at most once per ``silence``; each change is counted (``incarnations``).
 
 None of this can lock a real sender out: the reachable band grows with the time since its last
 admitted value, so after a partition heals or a pause ends its values are admitted again, and a
-restarted sender has a new incarnation, whose first value needs only be in range and on time.
-A plausible lie from someone who can publish on the sender's key passes these checks; that is
-what the closed network (dgvf.runtime.security: mutual TLS and access control) is for.
+restarted robot (it resumes from its state file, or starts again from its scenario start in a
+container, seconds later) is well inside the band. A plausible lie from someone who can publish
+on the sender's key while it is silent still passes these checks; that is what the closed
+network (dgvf.runtime.security: mutual TLS and access control) is for.
 """
 
 from __future__ import annotations
@@ -63,9 +69,12 @@ class CoordAdmission:
     """Admits one neighbour's coordination messages (``ref``: its offsets w*_j)."""
 
     def __init__(self, limits: Limits, speeds: tuple[float, ...], ref: tuple[float, ...], lead: float,
-                 period: float):
+                 period: float, silence: float = 0.0):
         self.limits, self.speeds, self.ref, self.lead, self.period = limits, speeds, ref, lead, period
+        self.silence = silence
         self.seen = _Incarnations()
+        self.current: int | None = None   # the incarnation admitted last
+        self.incarnations = 0             # changes of incarnation admitted (restarts)
 
     def check(self, msg, t_now: float, wall_now: float) -> str | None:
         """None if believable, else the reason (a short phrase, counted by the receiver)."""
@@ -89,17 +98,27 @@ class CoordAdmission:
                 return "replayed"  # a newer number with an older time: not from a real sender
             if _too_many(msg.seq, seq, dt, self.period):
                 return "unreachable"
-            rates = lim.w_rate
-            for k in range(len(self.ref)):
-                wk = w[k]
-                if abs(wk - w_last[k] - speeds[k] * dt) > rates[k] * dt + 1e-9 * (1.0 + abs(wk)):
-                    return "unreachable"
+        elif self.current is not None:  # a new incarnation on a key that had one
+            seq, t, w_last = self.seen[self.current]
+            dt = t_sim - t
+            if dt < self.silence:
+                return "incarnation still speaking"
+        else:
+            return None  # the key's first message: in range and on time is all one can ask
+        rates = lim.w_rate
+        for k in range(len(self.ref)):
+            wk = w[k]
+            if abs(wk - w_last[k] - speeds[k] * dt) > rates[k] * dt + 1e-9 * (1.0 + abs(wk)):
+                return "unreachable"
         return None
 
     def admit(self, msg) -> tuple[int, int, float] | None:
         """Remember an admitted message; returns (incarnation, previous seq, previous t_sim) when
         it has one."""
         last = self.seen.get(msg.inc)
+        if last is None and self.current is not None:
+            self.incarnations += 1
+        self.current = msg.inc
         self.seen.remember(msg.inc, (msg.seq, msg.t_sim, tuple(msg.w)))
         return None if last is None else (msg.inc, last[0], last[1])
 

@@ -73,6 +73,7 @@ class LinkStats(msgspec.Struct, array_like=True, frozen=True):
     stale: int                # arrived older than the value already held (reordering)
     latency: list[int]        # histogram (LATENCY_EDGES_MS) of arrival-at-use minus send time
     age: list[int]            # counts of the information age at each tick, in periods (AGE_BINS)
+    incarnations: int = 0     # changes of the sender's incarnation admitted (its restarts)
 
 
 class Stats(msgspec.Struct, array_like=True, frozen=True):
