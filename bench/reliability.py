@@ -8,8 +8,9 @@ process fault executed by the launcher with real signals, a scheduled network fa
 attack from a plain Zenoh client (dgvf.runtime.redteam) that speaks the wire format. Printed:
 when it healed (the attack ended), the first sample after that in which a robot reported, when
 the fleet was back within tolerance (the first sample from which every later one is within
-tolerance), the final errors, the share of real messages lost, the messages the fleet refused,
-by reason, and whether any process ended.
+tolerance), the final errors, the share of real messages lost, what the links into robot 2's
+receivers from the other robots received and their information age p99 (a flood on robot 2's key
+must not starve them), the messages the fleet refused, by reason, and whether any process ended.
 """
 
 from __future__ import annotations
@@ -139,11 +140,16 @@ def case(name: str, spec: dict, duration: float, out: Path) -> dict:
     died = summary["processes"]["died"]
     reported = t[(t >= (healed if healed is not None else math.inf) - 1e-9) & np.isfinite(path)]
     m = summary["messages"]
+    # the links into robot 2's receivers from everyone else: what a flood on robot 2's key costs them
+    receivers = s.graph.out_neighbours[2]
+    others = [v for k, v in m["links"].items() if int(k.split("->")[1]) in receivers and k.split("->")[0] != "2"]
     return {"case": name, "scenario": scenario, "status": summary["status"], "exit": code,
             "healed_at": healed, "back_within_tolerance_at": back,
             # the first sample with a report after the heal, and the share of real messages lost
             "first_report_after_heal": float(reported[0]) if reported.size else None,
             "lost_pct": 100.0 * m["lost"] / max(1, m["received"] + m["lost"]),
+            "others_received": sum(v["received"] for v in others),
+            "others_age_p99_ms": max((v["age_ms"]["p99"] for v in others), default=None),
             "path": summary["final"]["path_error_max"], "coord": max(c for c in summary["final"]["coord_error_max"]
                                                                      if c is not None),
             "rejected": summary["messages"]["rejected_by_reason"], "died": died,
@@ -170,18 +176,19 @@ def main() -> None:
             print(f"{name}: {json.dumps(row)} ({time.monotonic() - t0:.0f} s)", file=sys.stderr, flush=True)
             rows.append(row)
     print("| fault | scenario | healed at (s) | first report after it (s) | back within tolerance at (s) | "
-          "final path error (m) | final coord error | real messages lost (%) | rejected by reason | "
-          "processes that ended |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "final path error (m) | final coord error | real messages lost (%) | other links into robot 2's "
+          "receivers: received, age p99 (ms) | rejected by reason | processes that ended |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if "error" in r:
-            print(f"| {r['case']} | error: {r['error']} | | | | | | | | |")
+            print(f"| {r['case']} | error: {r['error']} | | | | | | | | | |")
             continue
         rejected = ", ".join(f"{k}: {v}" for k, v in r["rejected"].items()) or "none"
         died = "; ".join(r["died"]) or "none"
         print(f"| {r['case']} | {r['scenario']} | {cell(r['healed_at'])} | {cell(r['first_report_after_heal'])} | "
               f"{cell(r['back_within_tolerance_at'])} | {cell(r['path'], '{:.1e}')} | {cell(r['coord'], '{:.1e}')} | "
-              f"{cell(r['lost_pct'], '{:.2f}')} | {rejected} | {died} |")
+              f"{cell(r['lost_pct'], '{:.2f}')} | {r['others_received']}, {cell(r['others_age_p99_ms'])} | "
+              f"{rejected} | {died} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
 

@@ -225,9 +225,15 @@ class Observer:
         """
         out = []
         step = self.telemetry_ticks
-        if t_now is not None and self.first_tick is not None:
-            last_due = math.floor((t_now - self.grace) / self.period / step) * step
-            tick = max(self.first_tick, self.done_tick + step if self.done_tick >= 0 else 0)
+        if self.first_tick is not None:
+            # every tick of the grid is a sample: those the clock says are over, and those older
+            # than a report already here (a monitor that was held up, say while its router
+            # restarted, must not close a newer sample and skip the silent ones before it)
+            last_due = max(self.buckets, default=-1) - step
+            if t_now is not None:
+                last_due = max(last_due, math.floor((t_now - self.grace) / self.period / step) * step)
+            # (from the first telemetry tick after t = 0: at tick 0 an agent may not report yet)
+            tick = max(self.first_tick, step, self.done_tick + step)
             while tick <= last_due:
                 self.buckets.setdefault(tick, {})
                 tick += step
