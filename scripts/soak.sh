@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The volume that the test suite (scripts/test.sh) leaves out, so that nothing exercised before is
-# dropped: about 75 minutes on 2 cores (docs/reliability.md has the last run's numbers). Each stage
-# prints its own numbers and the script stops at the first that fails. Stages can be picked by
-# name: ./scripts/soak.sh fuzz plant
+# dropped: well over an hour on 2 cores (the fuzz stage alone is most of an hour; docs/reliability.md
+# has the last numbers). Each stage prints its own numbers and the script stops at the first that
+# fails. Stages can be picked by name: ./scripts/soak.sh fuzz plant
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
