@@ -116,7 +116,8 @@ def test_start_signals_that_are_not_a_time_or_not_the_launchers_are_ignored(tmp_
             unsigned = session.declare_queryable(f"dgvf/{CIRCLE}/epoch",
                                                  lambda q: q.reply(q.key_expr, repr(epoch).encode()))
             assert wait_until(lambda: "running as pid" in logs[0].read_text(), 30), logs[0].read_text()
-            assert wait_until(lambda: "not from the launcher" in logs[1].read_text(), 30), logs[1].read_text()
+            refused = f"not from the launcher (epoch {epoch!r})"   # this one, not the fakes
+            assert wait_until(lambda: refused in logs[1].read_text(), 30), logs[1].read_text()
             assert "running as pid" not in logs[1].read_text()
             reply = signing.epoch_reply(epoch, CIRCLE, bytes.fromhex(run_key))
             signed = session.declare_queryable(f"dgvf/{CIRCLE}/epoch", lambda q: q.reply(q.key_expr, reply))

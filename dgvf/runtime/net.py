@@ -179,9 +179,9 @@ def fetch_epoch(net, keys, stop: Stop, announce=None, run_key: bytes | None = No
 
     The launcher answers once every agent is up, which is the start barrier; an agent that
     starts later (a restart) gets the same epoch at once. A reply that is not a finite time
-    between a week ago and two minutes ahead is not believed (told once per reason), nor, for a process
-    the launcher started (its run key in the environment, dgvf.runtime.signing), one that is not
-    tagged under that key.
+    between a week ago and two minutes ahead is not believed, nor, for a process the launcher
+    started (its run key in the environment, dgvf.runtime.signing), one that is not tagged under
+    that key; each refusal is told once per reason and value.
     """
     from dgvf.runtime import signing
     from dgvf.runtime.protocol import Validator
@@ -197,10 +197,11 @@ def fetch_epoch(net, keys, stop: Stop, announce=None, run_key: bytes | None = No
             if believable_epoch(value, time.time()):
                 return value
             why = validator.last if value is None else "not a believable time"
-            if why not in told and announce is not None:
-                announce(f"ignored a start signal on {key}: "
-                         f"{why if value is None else f'epoch {value!r} is not believable'}")
-                told.add(why)
+            # told once per reason and value (a few at most: a stranger may answer anything)
+            epoch_text = payload.split(b" ")[0][:32].decode("ascii", "replace")
+            if (why, epoch_text) not in told and len(told) < 8 and announce is not None:
+                announce(f"ignored a start signal on {key}: {why} (epoch {epoch_text})")
+                told.add((why, epoch_text))
         if not told_wait and announce is not None and time.monotonic() - started > 1.0:
             announce(f"waiting for the start signal on {key}: `dgvf run` gives it once every agent "
                      "is up; without a launcher, give every process the same --epoch UNIX_TIME")
