@@ -81,7 +81,7 @@ class Agent:
         self.seq = 0
         self.period = 1.0 / net.rate_hz           # simulated seconds per tick
         self.period_wall = self.period / time_scale
-        self.telemetry_every = max(1, round(net.rate_hz / net.telemetry_hz))
+        self.telemetry_every = s.telemetry_ticks  # the monitor samples on the same ticks
         self.stats_every = max(1, round(net.rate_hz))  # about once per simulated second
         self.neighbours = s.graph.neighbours[i]
         self.m = s.m

@@ -83,13 +83,18 @@ def age_quantiles(s: Scenario, hist: list[int]) -> dict:
     return _quantiles(hist, lambda h, q: protocol.age_quantile(h, q, period_ms))
 
 
+def _starts(faults) -> list[float]:
+    """Each fault's start: as the launcher announced it, else as planned."""
+    return [f.started_at if f.started_at is not None else f.planned[0] for f in faults]
+
+
 def fault_report(s: Scenario, faults: dict[int, Fault], series: Series) -> list[dict]:
     """Each scheduled fault: its planned window; when the launcher said it started and healed
     (None: it did not say, so the fault is not reported as executed); and when the fleet was back
     within tolerance after the heal, whatever the other faults do (metrics.back_within)."""
     tol = s.spec.tolerances
     faults = sorted(faults.values(), key=lambda f: f.planned[0])
-    starts = [f.started_at if f.started_at is not None else f.planned[0] for f in faults]
+    starts = _starts(faults)
     out = []
     for f in faults:
         healed = f.healed_at
@@ -110,7 +115,7 @@ def reconfiguration_report(s: Scenario, formations: list[Formation], faults: dic
     difference."""
     tol, period = s.spec.tolerances, 1.0 / s.spec.network.rate_hz
     forms = formations[1:]
-    starts = [f.started_at if f.started_at is not None else f.planned[0] for f in faults.values()]
+    starts = _starts(faults.values())
     out = []
     for j, f in enumerate(forms):
         applied = f.tick * period

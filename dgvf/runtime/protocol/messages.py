@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import msgspec
 
+from dgvf.runtime import signing
+
 VERSION = 2
 MAX_COORD_BYTES = 96
 MAX_POSE_BYTES = 96
@@ -200,8 +202,6 @@ def encode(msg) -> bytes:
 
 def signed_event(event: Event, swarm: str, key: bytes | None) -> Event:
     """The event with its tag under the run key (unchanged without a key)."""
-    from dgvf.runtime import signing
-
     if key is None:
         return event
     return msgspec.structs.replace(event, mac=signing.tag(key, "event", swarm, event_body(event)))
