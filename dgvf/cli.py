@@ -44,14 +44,18 @@ def cmd_check(args) -> int:
 
 def cmd_sim(args) -> int:
     from dgvf.core.metrics import write_summary
-    from dgvf.core.sim import simulate
+    from dgvf.core.sim import EngineError, simulate
     from dgvf.progress import Progress
 
     s = _load(args.scenario, args.overrides)
     T = s.spec.duration if args.duration is None else args.duration
     progress = Progress(f"sim {s.name}", T)
     try:
-        result = simulate(s, T, on_progress=lambda t, total: progress.update(t))
+        result = simulate(s, T, on_progress=lambda t, total: progress.update(t),
+                          engine=args.engine)
+    except EngineError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     finally:
         progress.close()
     summary = result.summary()
@@ -87,6 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=positive, help="simulated seconds (default: the scenario's)")
     p.add_argument("--summary", type=Path, help="write the summary JSON here")
     p.add_argument("--plot", type=lambda text: Path(out_dir(text)), metavar="DIR", help="write PNG figures into DIR")
+    p.add_argument("--engine", choices=("auto", "compiled", "numpy"), default="auto",
+                   help="compiled: one numba kernel (the first run of a scenario compiles it, "
+                   "then it is cached); numpy: the reference; auto (default): compiled where "
+                   "numba is installed and the scenario steps Dormand-Prince")
     _scenario_args(p)
     p.set_defaults(func=cmd_sim)
 

@@ -13,6 +13,13 @@ if [ ! -x .venv/bin/python ]; then
     "$PYTHON" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --require-hashes -r requirements-setup.lock
-.venv/bin/python -m uv pip install --quiet --python .venv/bin/python --require-hashes -r requirements.lock
+# --compile-bytecode: byte-compile at install, once, so that no process compiles a library's
+# source at start-up (where PYTHONDONTWRITEBYTECODE is set, Python never writes the cache itself:
+# numba's import then took 1.8 s instead of 0.5 s, every robot process paid for zenoh and rerun)
+.venv/bin/python -m uv pip install --quiet --python .venv/bin/python --require-hashes --compile-bytecode \
+    -r requirements.lock
 # PYTHONWARNINGS: setuptools warns about every editable install with a package-dir map
 PYTHONWARNINGS=ignore .venv/bin/python -m uv pip install --quiet --python .venv/bin/python --no-deps -e .
+# and dgvf's own modules, for the same reason (0.1 s of every robot process's start measured;
+# a source edited later is compiled again in memory, the stale cache file is never used)
+.venv/bin/python -m compileall -q dgvf agent target monitor plant

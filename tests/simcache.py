@@ -8,7 +8,8 @@ tests/test_sim.py::test_a_shorter_run_is_the_prefix_of_a_longer_one).
 Results live in memory and, for the other pytest-xdist workers of the same run, on disk in
 $DGVF_TEST_SIM_CACHE (set by tests/conftest.py for the run): a worker that needs a result another is
 computing waits for it (a lock per run) instead of computing it again. The scenario itself is
-not stored; it is loaded again, which is cheap and deterministic.
+not stored; it is loaded again, which is cheap and deterministic. Runs use the engine `dgvf sim`
+uses (compiled where numba applies), which tests/test_kernel.py holds to the numpy reference.
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ import numpy as np
 from dgvf.core.scenario import load
 from dgvf.core.sim import SimResult, simulate
 
+#: what `dgvf sim` runs (tests/test_kernel.py holds it to the numpy reference)
+ENGINE = "auto"
+
 _memory: dict[tuple, SimResult] = {}
 
 
@@ -35,7 +39,7 @@ def simulated(name: str, overrides: tuple[str, ...] = ()) -> SimResult:
         return _memory[key]
     where = os.environ.get("DGVF_TEST_SIM_CACHE")
     if where is None:
-        result = simulate(load(name, list(overrides)))
+        result = simulate(load(name, list(overrides)), engine=ENGINE)
     else:
         digest = hashlib.sha256(repr(key).encode()).hexdigest()[:20]
         path = Path(where) / f"{digest}.pickle"
@@ -44,7 +48,7 @@ def simulated(name: str, overrides: tuple[str, ...] = ()) -> SimResult:
             if path.exists():
                 result = replace(pickle.loads(path.read_bytes()), scenario=load(name, list(overrides)))
             else:
-                result = simulate(load(name, list(overrides)))
+                result = simulate(load(name, list(overrides)), engine=ENGINE)
                 tmp = path.with_suffix(".tmp")
                 tmp.write_bytes(pickle.dumps(replace(result, scenario=None)))
                 tmp.replace(path)

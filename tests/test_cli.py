@@ -26,8 +26,10 @@ DGVF = [sys.executable, "-m", "dgvf.cli"]
     (["check", "paper-experiment-circle", "--set", "gains.k=1e308"], "gains.k: Expected `float` <= 1000000.0"),
     (["run", "paper-experiment-circle", "--set", "gains.kc2=1e9"], "gains.kc2: Expected `float` <= 1000000.0"),
     (["check", "paper-experiment-circle", "--set", "speeds.w2=-1e300"], "speeds.w2: Expected `float` >= -1000000.0"),
-    (["check", "paper-experiment-circle", "--set", "groups[0].count=100000"],
-     "groups[0].count: Expected `int` <= 1000"),  # (checking it took minutes)
+    (["check", "paper-experiment-circle", "--set", "groups[0].count=100001"],
+     "groups[0].count: Expected `int` <= 100000"),  # the simulator's scale
+    (["run", "paper-experiment-circle", "--set", "groups[0].count=1001"],
+     "1001 robots (groups[*].count); a fleet of processes is at most 1000"),
     (["run", "paper-experiment-circle", "--time-scale", "1e9"], "--time-scale: at most 100 simulated seconds"),
     (["run", "paper-experiment-circle", "--out", __file__], f"--out: {__file__} is a file; give a directory"),
     (["sim", "paper-experiment-circle", "--plot", __file__], f"--plot: {__file__} is a file"),

@@ -86,6 +86,8 @@ class SimResult:
     target_distance: np.ndarray | None = None
     #: (T, m, N) the virtual coordinates w_k,i (with a full record), for figures at any instant
     coordinates: np.ndarray | None = None
+    engine: str = "numpy"             # what integrated it (see simulate)
+    compile_time: float = 0.0         # s, the compiled engine's start-up (in wall_time too)
 
     @property
     def path_max(self):
@@ -118,7 +120,8 @@ class SimResult:
                                            tol.coord),
             tolerances=(tol.path, tol.coord),
             integration={"steps": self.steps, "rejected": self.rejected,
-                         "wall_time_s": round(self.wall_time, 3)},
+                         "wall_time_s": round(self.wall_time, 3), "engine": self.engine,
+                         "compile_s": round(self.compile_time, 3)},
             **extra)
 
 
@@ -270,7 +273,9 @@ class Simulation:
         for (g, sl, ys), fld in zip(self._blocks(y), aux, strict=True):
             e = g.dynamics.step_error(ys, tuple(c[sl] for c in est), fld, self.atol, self.rtol,
                                       self.xp)
-            worst = max(worst, float(np.max(e)))
+            e = float(np.max(e))
+            if not e <= worst:  # NaN wins, so that the stepper refuses the step
+                worst = e
         return worst
 
     # --- observation -----------------------------------------------------------------------------
@@ -324,14 +329,60 @@ class Simulation:
                 float(np.linalg.norm(p - f_sum / self.s.count)))
 
 
+ENGINES = ("auto", "compiled", "numpy")
+
+
+class EngineError(ValueError):
+    """The engine asked for cannot run this scenario (the message says why)."""
+
+
+def choose_engine(sim: Simulation, engine: str) -> str:
+    """"compiled" (dgvf.core.kernel) where it applies and numba is installed, else "numpy";
+    ``engine`` "compiled" insists (an error says why it cannot), "numpy" is the reference."""
+    from dgvf.core import kernel
+
+    if engine not in ENGINES:
+        raise EngineError(f"engine {engine!r}: expected one of {', '.join(ENGINES)}")
+    if engine == "numpy":
+        return "numpy"
+    why = None
+    if sim.implicit:
+        why = 'integration.accuracy = "final" with single integrators steps split ROS2 (numpy only)'
+    elif not kernel.available():
+        why = "numba is not installed (pip install 'dgvf[fast]')"
+    if why is None:
+        return "compiled"
+    if engine == "compiled":
+        raise EngineError(f"the compiled engine cannot run {sim.s.name}: {why}")
+    return "numpy"
+
+
 def simulate(scenario: Scenario, duration: float | None = None, full_record: bool | None = None,
-             on_progress: Callable[[float, float], None] | None = None) -> SimResult:
-    """Integrate the scenario for ``duration`` (default: the scenario's) and record its errors."""
+             on_progress: Callable[[float, float], None] | None = None,
+             engine: str = "numpy") -> SimResult:
+    """Integrate the scenario for ``duration`` (default: the scenario's) and record its errors.
+
+    ``engine``: "numpy" (the reference), "compiled" (dgvf.core.kernel: the same field and the same
+    Dormand-Prince steps in one numba kernel) or "auto" (compiled where it applies)."""
     T = scenario.spec.duration if duration is None else duration
     sim = Simulation(scenario)
     ig = scenario.spec.integration
-    stepper = make_stepper(sim.implicit, sim.transport, sim.rates, sim.solver, sim.error,
-                           h=min(1e-3, ig.max_step), h_max=ig.max_step)
+    requested, engine = engine, choose_engine(sim, engine)
+    compile_time = 0.0
+    if engine == "compiled":
+        from dgvf.core.kernel import CompiledStepper
+        from dgvf.core.trace import Untraceable
+
+        try:
+            stepper = CompiledStepper(sim, h=min(1e-3, ig.max_step), h_max=ig.max_step)
+            compile_time = stepper.compile_time
+        except Untraceable as e:
+            if requested == "compiled":
+                raise EngineError(f"the compiled engine cannot run {scenario.name}: {e}") from None
+            engine = "numpy"
+    if engine == "numpy":
+        stepper = make_stepper(sim.implicit, sim.transport, sim.rates, sim.solver, sim.error,
+                               h=min(1e-3, ig.max_step), h_max=ig.max_step)
     N, n = scenario.count, scenario.n
     full = N <= 2000 if full_record is None else full_record
     dt_rec = 1.0 / ig.record_hz
@@ -340,13 +391,15 @@ def simulate(scenario: Scenario, duration: float | None = None, full_record: boo
     times, paths, coords, speeds, positions, targets = [], [], [], [], [], []
     leader_errors, distances, coordinates = [], [], []
 
+    observer = stepper if engine == "compiled" else sim
+
     def record(t, y):
-        phi, ce, sp = sim.observe(t, y)
+        phi, ce, sp = observer.observe(t, y)
         times.append(t)
         if sim.leader is not None:
             leader_errors.append(sim.leader_error(t, y))
         if sim.motion is not None:
-            distances.append(sim.target_distance(t, y))
+            distances.append(observer.target_distance(t, y))
         if full:
             paths.append(phi)
             coords.append(ce)
@@ -381,11 +434,12 @@ def simulate(scenario: Scenario, duration: float | None = None, full_record: boo
             t = t_next
             sim.measure_target(t)
         record(T, y)
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 + compile_time
     return SimResult(scenario, np.array(times), np.array(paths), np.array(coords), np.array(speeds),
                      np.array(positions) if full else None,
                      np.array(targets) if targets else None, stepper.steps, stepper.rejected, wall,
                      final_state=y,
                      leader_error=np.array(leader_errors) if leader_errors else None,
                      target_distance=np.array(distances) if distances else None,
-                     coordinates=np.array(coordinates) if full else None)
+                     coordinates=np.array(coordinates) if full else None,
+                     engine=engine, compile_time=compile_time)

@@ -66,3 +66,19 @@ def recording_file(text: str) -> str:
     if p.is_dir():
         raise argparse.ArgumentTypeError(f"{text} is a directory; give a file, e.g. {p / 'recording.rrd'}")
     return text
+
+
+#: robots in a fleet of processes: each is a process in `dgvf run` and a container in `dgvf up`
+#: (`dgvf sim` and `dgvf check` take up to dgvf.core.scenario.schema.MAX_ROBOTS per group)
+MAX_PROCESSES = 1000
+
+
+def fleet_of_processes(s) -> None:
+    """Refuse, before anything starts, a scenario with more robots than processes we start."""
+    if s.count > MAX_PROCESSES:
+        import sys
+
+        print(f"error: {s.name}: {s.count} robots (groups[*].count); a fleet of processes is at "
+              f"most {MAX_PROCESSES} robots, one process each (`dgvf sim` runs larger ones)",
+              file=sys.stderr)
+        raise SystemExit(2)

@@ -71,7 +71,8 @@ def sim_case(name, overrides, duration) -> dict:
     s = load(name, overrides)
     r = simulate(s, duration)
     summary = r.summary()
-    summary["integration"].pop("wall_time_s")
+    for key in ("wall_time_s", "engine", "compile_s"):  # how long, and what ran it (numpy here)
+        summary["integration"].pop(key, None)
     return {
         "scenario": name, "overrides": overrides, "duration": duration,
         "summary": summary,

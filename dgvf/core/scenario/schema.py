@@ -21,8 +21,8 @@ MAX_GAIN = 1e6
 Gain = Annotated[float, Meta(gt=0, le=MAX_GAIN)]
 CoordGain = Annotated[float, Meta(ge=0, le=MAX_GAIN)]
 Speed = Annotated[float, Meta(ge=-MAX_GAIN, le=MAX_GAIN)]
-#: robots in a fleet: every robot is its own process (and the check resolves each one)
-MAX_ROBOTS = 1000
+#: robots in a group: the simulator's scale (a fleet of processes is held to MAX_PROCESSES)
+MAX_ROBOTS = 100_000
 Vector = Annotated[list[float], Meta(min_length=2, max_length=3)]
 Name = Annotated[str, Meta(pattern=r"^[A-Za-z0-9_-]+$", min_length=1, max_length=64)]
 

@@ -22,6 +22,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dgvf.runtime.argtypes import fleet_of_processes
 from dgvf.runtime.containers import compose as cp
 from dgvf.runtime.containers import docker as dk
 from dgvf.runtime.containers import images as im
@@ -60,6 +61,7 @@ class Options:
 def plan_for(prepared: Prepared, opts: Options, cache: Path) -> cp.Plan:
     """The run's layout; raises SiteError for sites that do not fit the scenario."""
     s = prepared.scenario
+    fleet_of_processes(s)
     mounts = []
     if prepared.path is not None:
         mounts.append(f"{prepared.path.parent}:/scenario:ro")

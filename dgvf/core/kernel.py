@@ -1,0 +1,466 @@
+"""The simulator's compiled step: the whole fleet's Dormand-Prince stepping in one numba kernel.
+
+`dgvf sim` spends its time in the interpreter, not in arithmetic: a step of ten robots is a few
+thousand flops but some hundred numpy calls (docs/performance.md). Here the per-robot right-hand
+side and error norm are traced from the core's own functions (dgvf.core.models.Dynamics.rates and
+step_error, through dgvf.core.trace) into straight-line source, one loop per group of robots,
+and joined with the consensus sums over the graph's edge list and the adaptive Dormand-Prince 5(4)
+loop of dgvf.core.integrate.Stepper (same tableau, same stage sums, same step-size controller).
+numba compiles the module once per scenario structure; the source is written to a cache folder
+named by its hash, so a second run loads the machine code from disk (numba's cache).
+
+Covers what the numpy path integrates with Dormand-Prince (integration.accuracy = "trajectory",
+the default, and every fleet with unicycles): both models with their limits and heading laws,
+m behaviours, pinned leaders, directed graphs and the estimated target. The split ROS2 path
+(accuracy = "final" with single integrators only) stays in numpy. Without numba installed,
+:func:`available` is False and `dgvf sim` runs numpy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dgvf.core import trace
+from dgvf.core.integrate import _DP_A, _DP_B, _DP_C, _DP_E
+
+KERNEL_VERSION = "1"  # part of the cache key with the source: bump to drop every cached kernel
+
+
+def available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def cache_dir() -> Path:
+    """Where generated kernels and numba's machine code live: $DGVF_KERNEL_CACHE, else
+    $XDG_CACHE_HOME/dgvf/kernels (~/.cache/dgvf/kernels)."""
+    env = os.environ.get("DGVF_KERNEL_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "dgvf" / "kernels"
+
+
+# --- tracing: one group's right-hand side and error norm --------------------------------------------
+
+
+def _target_inputs(tape, group, n):
+    """The traced target of a group as its runtime passes it: (p_hat, v_hat) with the
+    feed-forward, (latest sample, None) without, None for robots that do not track it."""
+    if group.tracking is None:
+        return None
+    if group.tracking.feed_forward:
+        return trace.symbols(tape, "tf", n), trace.symbols(tape, "tv", n)
+    return trace.symbols(tape, "tl", n), None
+
+
+def trace_group(group, n: int, m: int):
+    """Lines and outputs of three traced functions for one group (the right-hand side, the
+    error norm, the observation), and the per-robot constants they read."""
+    dyn = group.dynamics
+    K = n + 1 + m
+    tape = trace.Tape(group.count)
+    y = trace.symbols(tape, "y", K)
+    c = trace.symbols(tape, "c", m)
+    F, _ = dyn.rates(y, c, _target_inputs(tape, group, n), trace.TRACE)
+    rates_out = [trace.output(tape, f) for f in F]
+    rates_lines = tape.needed(rates_out)
+    # the error norm on a tape of its own (the kernel evaluates it once per step, at the step's
+    # start, where Stepper's error() reads the first stage's field), sharing the param table
+    etape = trace.Tape(group.count)
+    etape.params = tape.params
+    ey = trace.symbols(etape, "y", K)
+    est = trace.symbols(etape, "e", K)
+    fld = dyn.field(ey, _target_inputs(etape, group, n), trace.TRACE)
+    err = dyn.step_error(ey, est, fld, trace.Sym(etape, "ATOL"), trace.Sym(etape, "RTOL"),
+                         trace.TRACE)
+    err_out = trace.output(etape, err)
+    # what simulate records: |phi| against the true target ("pt"), w_k' - w_k*', and f_1(w1)
+    # (the true target for robots that track it), on a third tape
+    otape = trace.Tape(group.count)
+    otape.params = tape.params
+    oy = trace.symbols(otape, "y", K)
+    oc = trace.symbols(otape, "c", m)
+    p_true = trace.symbols(otape, "pt", n)
+    true_target = None if group.tracking is None else (p_true, None)
+    phi = dyn.field(oy, true_target, trace.TRACE).phi
+    sq = phi[0] * phi[0]
+    for pj in phi[1:]:
+        sq = sq + pj * pj
+    F, _ = dyn.rates(oy, oc, _target_inputs(otape, group, n), trace.TRACE)
+    dw = [abs(F[n + 1 + q] - dyn.speeds[q]) for q in range(m)]
+    f_pos = p_true if dyn.f is None else dyn.f.jet(oy[n + 1], trace.TRACE)[0][:n]
+    obs_out = [trace.output(otape, v) for v in (trace.TRACE.sqrt(sq), *dw, *f_pos)]
+    return (rates_lines, rates_out, etape.needed([err_out]), err_out, otape.needed(obs_out),
+            obs_out, tape.params)
+
+
+# --- the generated module --------------------------------------------------------------------------
+
+_HEADER = '''"""Generated by dgvf.core.kernel for one scenario structure: do not edit."""
+import math
+
+import numpy as np
+from numba import njit
+'''
+
+
+def _indent(lines, depth):
+    pad = "    " * depth
+    return "\n".join(pad + ln for ln in lines)
+
+
+def _group_loop(span, m, K, body, outputs, kind, param_offset):
+    """One loop over a group's robots: load inputs, the traced lines, store the outputs."""
+    loads = [f"y{j} = Y[{j}, i]" for j in range(K)]
+    if kind in ("rates", "observe"):
+        loads += [f"c{q} = C[{q}, i]" for q in range(m)]
+    else:
+        loads += [f"e{j} = EST[{j}, i]" for j in range(K)]
+    # param indices of this group's tape are relative: shift them to the fleet's table
+    lines = [ln.replace("= P[", f"= P[{param_offset} + ") if "= P[" in ln else ln for ln in body]
+    if kind in ("rates", "observe"):
+        stores = [f"OUT[{j}, i] = {o}" for j, o in enumerate(outputs)]
+    else:
+        stores = [f"r = {outputs}", "if not r <= worst:  # NaN wins: the step is refused",
+                  "    worst = r"]
+    return [f"for i in range({span.start}, {span.stop}):"] + \
+        ["    " + ln for ln in (*loads, *lines, *stores)]
+
+
+def _target_prelude(n):
+    """The target's inputs of a stage at time t, as the numpy path's estimator gives them."""
+    out = []
+    for j in range(n):
+        out.append(f"tf{j} = TA[{j}] + TV[{j}] * (t - TL)")
+        out.append(f"tv{j} = TV[{j}]")
+        out.append(f"tl{j} = TLAT[{j}]")
+    return out
+
+
+def generate(scenario) -> tuple[str, np.ndarray]:
+    """The kernel's source for ``scenario`` and its per-robot parameter table (P, (rows, N))."""
+    n, m, N = scenario.n, scenario.m, scenario.count
+    K = n + 1 + m
+    # consecutive groups whose traced code is the same text (a formation's glyphs differ only
+    # in their points, which are parameters) share one loop: numba's compile time is per line
+    blocks = []  # [start, stop, traced, [params of each group, with its slice]]
+    for g in scenario.groups:
+        *code, params = trace_group(g, n, m)
+        if blocks and blocks[-1][1] == g.start and blocks[-1][2] == code:
+            blocks[-1][1] = g.stop
+            blocks[-1][3].append((g, params))
+        else:
+            blocks.append([g.start, g.stop, code, [(g, params)]])
+    rates_body, error_body, observe_body, tables = [], [], [], []
+    for start, stop, code, members in blocks:
+        r_lines, r_out, e_lines, e_out, o_lines, o_out = code
+        span = range(start, stop)
+        offset = len(tables)
+        rates_body += _group_loop(span, m, K, r_lines, r_out, "rates", offset)
+        error_body += _group_loop(span, m, K, e_lines, e_out, "error", offset)
+        observe_body += _group_loop(span, m, K, o_lines, o_out, "observe", offset)
+        for k in range(len(members[0][1])):
+            row = np.zeros(N)
+            for g, params in members:
+                row[g.start:g.stop] = params[k]
+            tables.append(row)
+    P = np.array(tables) if tables else np.zeros((1, N))
+    target = _target_prelude(n)
+    src = [_HEADER, trace.PRELUDE,
+           f"K, M, NDIM = {K}, {m}, {n}",
+           "", "",
+           "@njit",
+           "def rates(t, Y, C, P, TA, TV, TL, TLAT, OUT):",
+           _indent(target, 1) if target else "",
+           _indent(rates_body, 1),
+           "", "",
+           "@njit",
+           "def error(t, Y, EST, P, TA, TV, TL, TLAT, ATOL, RTOL):",
+           "    worst = 0.0",
+           _indent(target, 1) if target else "",
+           _indent(error_body, 1),
+           "    return worst",
+           "", "",
+           "@njit",
+           "def observe_robots(t, Y, C, P, TA, TV, TL, TLAT, PT, OUT):",
+           "    \"\"\"OUT: |phi| (true target), |w_k' - w_k*'| for k = 1..m, f_1(w1)[:n].\"\"\"",
+           _indent(target + [f"pt{j} = PT[{j}]" for j in range(n)], 1),
+           _indent(observe_body, 1),
+           "", "",
+           _dopri_template(), ""]
+    return "\n".join(src), P
+
+
+def _dopri_template() -> str:
+    """Consensus over the edge list and the adaptive Dormand-Prince loop (integrate.Stepper)."""
+    rows = [[0.0] * 7 for _ in range(7)]
+    for srow, coeffs in enumerate((*_DP_A[1:], _DP_B), start=1):
+        rows[srow][:len(coeffs)] = coeffs
+    L = trace.literal
+
+    def table(values):
+        return "np.array([" + ", ".join(L(float(v)) for v in values) + "])"
+
+    a = "np.array([" + ", ".join(table(r) for r in rows) + "])"
+    return f'''
+DP_A = {a}
+DP_C = {table((*_DP_C, 1.0))}
+DP_E = {table(_DP_E)}
+
+
+@njit
+def coordination(t, Y, REF, EA, EB, KC, DIRECTED, LG, LEADER, C, SA, SB):
+    """The m consensus terms of every robot: numpy's bincount sums, edge by edge, in order."""
+    N = Y.shape[1]
+    for q in range(M):
+        w = NDIM + 1 + q
+        for i in range(N):
+            SA[i] = 0.0
+            SB[i] = 0.0
+        if DIRECTED:  # -kc (D_in - A)(w - w*): only the listener EB[e] is pulled
+            for e in range(EA.shape[0]):
+                s, l = EA[e], EB[e]
+                SA[l] += (Y[w, l] - REF[q, l]) - (Y[w, s] - REF[q, s])
+            for i in range(N):
+                C[q, i] = -KC[q] * SA[i]
+        else:  # -kc L (w - w*)
+            for e in range(EA.shape[0]):
+                a, b = EA[e], EB[e]
+                d = (Y[w, a] - REF[q, a]) - (Y[w, b] - REF[q, b])
+                SA[a] += d
+                SB[b] += d
+            for i in range(N):
+                C[q, i] = -KC[q] * (SA[i] - SB[i])
+    if LEADER[0] == 1.0:  # a pinned target: -kc_L (w1 - w1* - w1_L(t))
+        wl = LEADER[1] + LEADER[2] * t
+        for i in range(N):
+            C[0, i] = C[0, i] + -LG[i] * ((Y[NDIM + 1, i] - REF[0, i]) - wl)
+
+
+@njit
+def stage(t, Y, OUT, C, SA, SB, P, TA, TV, TL, TLAT, REF, EA, EB, KC, DIRECTED, LG, LEADER):
+    coordination(t, Y, REF, EA, EB, KC, DIRECTED, LG, LEADER, C, SA, SB)
+    rates(t, Y, C, P, TA, TV, TL, TLAT, OUT)
+
+
+@njit(cache=True)
+def observe(t, Y, P, TA, TV, TL, TLAT, PT, REF, EA, EB, KC, DIRECTED, LG, LEADER, OUT):
+    N = Y.shape[1]
+    C = np.empty((M, N))
+    coordination(t, Y, REF, EA, EB, KC, DIRECTED, LG, LEADER, C, np.empty(N), np.empty(N))
+    observe_robots(t, Y, C, P, TA, TV, TL, TLAT, PT, OUT)
+
+
+@njit(cache=True)
+def advance(t, t_end, Y, H, P, TA, TV, TL, TLAT, REF, EA, EB, KC, DIRECTED, LG, LEADER, ATOL,
+            RTOL):
+    """Steps from t to t_end as integrate.Stepper with FirstSameAsLast; Y is updated in place.
+    H = [h, h_max, h_min, steps, rejected, t]; returns 0, or 1 if the step fell below h_min
+    (H[0] then holds the refused step, H[5] the time it was refused at)."""
+    N = Y.shape[1]
+    KS = np.empty((7, K, N))   # the stages k1..k7; k7 = rates(t + h, y+)
+    Ys = np.empty((K, N))
+    EST = np.empty((K, N))
+    C = np.empty((M, N))
+    SA = np.empty(N)
+    SB = np.empty(N)
+    args = (C, SA, SB, P, TA, TV, TL, TLAT, REF, EA, EB, KC, DIRECTED, LG, LEADER)
+    h, h_max, h_min = H[0], H[1], H[2]
+    s0 = 0  # the first stage is known after a step (first same as last, or the refused one's)
+    while t < t_end - 1e-12:
+        hh = min(h, h_max, t_end - t)
+        # stage s at y + hh (a_s1 k1 + a_s2 k2 + ...), summed left to right and zero weights
+        # skipped, as integrate._dopri writes it; row 6 holds the fifth-order weights (y+).
+        # One call site of stage(): numba's compile time grows with each copy of the field.
+        for s in range(s0, 7):
+            for j in range(K):
+                for i in range(N):
+                    acc = 0.0
+                    first = True
+                    for r in range(s):
+                        a = DP_A[s, r]
+                        if a != 0.0:
+                            acc = a * KS[r, j, i] if first else acc + a * KS[r, j, i]
+                            first = False
+                    Ys[j, i] = Y[j, i] if s == 0 else Y[j, i] + hh * acc
+            stage(t + DP_C[s] * hh, Ys, KS[s], *args)
+        s0 = 1
+        for j in range(K):
+            for i in range(N):
+                acc = 0.0
+                first = True
+                for r in range(7):
+                    e = DP_E[r]
+                    if e != 0.0:
+                        acc = e * KS[r, j, i] if first else acc + e * KS[r, j, i]
+                        first = False
+                EST[j, i] = hh * acc
+        err = error(t, Y, EST, P, TA, TV, TL, TLAT, ATOL, RTOL)
+        if not math.isfinite(err):
+            err = 1e6
+        factor = min(4.0, max(0.2, 0.9 * max(err, 1e-12) ** -0.2))
+        if err <= 1.0:
+            t += hh
+            for j in range(K):
+                for i in range(N):
+                    Y[j, i] = Ys[j, i]
+                    KS[0, j, i] = KS[6, j, i]  # first same as last
+            H[3] += 1.0
+            if hh == h or factor < 1.0:  # a step shortened to hit t_end keeps h
+                h = min(hh * factor, h_max)
+        else:
+            H[4] += 1.0
+            h = hh * factor
+            if h < h_min:
+                H[0] = h
+                H[5] = t
+                return 1
+    H[0] = h
+    H[5] = t
+    return 0
+'''
+
+
+def load(source: str):
+    """Import the generated module from the cache folder (written once per source hash)."""
+    digest = hashlib.sha256(f"{KERNEL_VERSION}\n{source}".encode()).hexdigest()[:20]
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"dgvf_kernel_{digest}.py"
+    if not path.exists():
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(source)
+        os.replace(tmp, path)  # atomic: parallel runs never read half a file
+    name = path.stem
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+class CompiledStepper:
+    """integrate.Stepper's interface (advance, steps, rejected) over the compiled kernel."""
+
+    def __init__(self, sim, h: float, h_max: float, h_min: float = 1e-9):
+        if sim.implicit:
+            raise ValueError("the compiled kernel integrates Dormand-Prince only; "
+                             "integration.accuracy = \"final\" with single integrators uses numpy")
+        s = sim.s
+        t0 = time.perf_counter()
+        source, self.P = generate(s)
+        self.module = load(source)
+        self.sim = sim
+        self.K, self.N = s.n + 1 + s.m, s.count
+        self.H = np.array([h, h_max, h_min, 0.0, 0.0, 0.0])
+        self.REF = np.array([np.asarray(r, dtype=float) for r in sim.refs])
+        self.EA = np.ascontiguousarray(sim.ea, dtype=np.int64)
+        self.EB = np.ascontiguousarray(sim.eb, dtype=np.int64)
+        self.KC = np.array(sim.kc, dtype=float)
+        self.LG = np.zeros(self.N) if sim.leader_gain is None else np.asarray(sim.leader_gain, float)
+        self.LEADER = np.zeros(3) if sim.leader is None else \
+            np.array([1.0, sim.leader.start, sim.leader.rate])
+        self.n = s.n
+        self._last = None
+        # compile (or load from the cache) now, on a zero-length advance, so that the cost is
+        # counted once and apart from the stepping
+        Y = np.array(sim.y, dtype=float)
+        self._call(0.0, 0.0, Y)
+        self._observe(0.0, sim.y)
+        self.compile_time = time.perf_counter() - t0
+
+    @property
+    def steps(self) -> int:
+        return int(self.H[3])
+
+    @property
+    def rejected(self) -> int:
+        return int(self.H[4])
+
+    def _target(self):
+        n = self.n
+        est = self.sim.estimator
+        if est is None or not est.ready:
+            z = np.zeros(n)
+            return z, z, 0.0, z
+        t_last = est.last_time
+        p, v = est.estimate(t_last)
+        return (np.array(p, float), np.array(v, float), float(t_last),
+                np.array(est.latest(), float))
+
+    def _call(self, t, t_end, Y):
+        TA, TV, TL, TLAT = self._target()
+        return self.module.advance(float(t), float(t_end), Y, self.H, self.P, TA, TV, TL, TLAT,
+                                   self.REF, self.EA, self.EB, self.KC, bool(self.sim.directed),
+                                   self.LG, self.LEADER, float(self.sim.atol),
+                                   float(self.sim.rtol))
+
+    def _observe(self, t, y):
+        sim = self.sim
+        motion = sim.motion
+        PT = np.array(motion.position(t)[:self.n], float) if motion is not None else \
+            np.zeros(self.n)
+        TA, TV, TL, TLAT = self._target()
+        Y = np.array(y, dtype=float)
+        m = sim.s.m
+        out = np.empty((1 + m + self.n, self.N))
+        self.module.observe(float(t), Y, self.P, TA, TV, TL, TLAT, PT, self.REF, self.EA, self.EB,
+                            self.KC, bool(sim.directed), self.LG, self.LEADER, out)
+        self._last = (t, out, PT)
+        return out
+
+    def observe(self, t: float, y: tuple):
+        """Simulation.observe, compiled: path errors, coordination errors per coordinate and
+        edge, speed errors per coordinate and robot."""
+        out = self._observe(t, y)
+        m, n = self.sim.s.m, self.n
+        ea, eb = self.sim.ea, self.sim.eb
+        ce = []
+        for q in range(m):
+            w, ref = y[n + 1 + q], self.REF[q]
+            ce.append(np.abs((w[ea] - ref[ea]) - (w[eb] - ref[eb])))
+        return out[0], np.stack(ce), out[1:1 + m]
+
+    def target_distance(self, t: float, y: tuple):
+        """Simulation.target_distance from the last observation's f_1(w1) rows."""
+        sim = self.sim
+        if sim.motion is None:
+            return None
+        if self._last is None or self._last[0] != t:  # record() observes first, at this t
+            self._observe(t, y)
+        _, out, PT = self._last
+        n = self.n
+        centroid = np.array([np.mean(c) for c in y[:n]])
+        f_centroid = out[1 + sim.s.m:].sum(axis=1) / sim.s.count
+        return float(np.linalg.norm(PT - centroid)), float(np.linalg.norm(PT - f_centroid))
+
+    def rates(self, t: float, y: tuple) -> np.ndarray:
+        """The compiled right-hand side at (t, y), shape (K, N): Simulation.rates' F."""
+        Y = np.array(y, dtype=float)
+        out, C = np.empty_like(Y), np.empty((self.sim.s.m, self.N))
+        TA, TV, TL, TLAT = self._target()
+        self.module.stage(float(t), Y, out, C, np.empty(self.N), np.empty(self.N), self.P, TA, TV,
+                          TL, TLAT, self.REF, self.EA, self.EB, self.KC, bool(self.sim.directed),
+                          self.LG, self.LEADER)
+        return out
+
+    def advance(self, t: float, y: tuple, t_end: float) -> tuple:
+        Y = np.array(y, dtype=float)
+        if self._call(t, t_end, Y):
+            raise FloatingPointError(
+                f"step size fell below {self.H[2]:g} s at t = {self.H[5]:.6g} s: the dynamics "
+                "are not resolvable (check gains and initial conditions)")
+        return tuple(Y)
