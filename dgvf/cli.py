@@ -99,8 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_sim)
 
     from dgvf.runtime import cli as runtime_cli
+    from dgvf.sweep import cli as sweep_cli
 
     runtime_cli.add_commands(sub)
+    sweep_cli.add_command(sub)
     return parser
 
 
