@@ -202,10 +202,9 @@ TRACE = SimpleNamespace(
     # min and max as numpy's: NaN wins (Python's min would drop it)
     minimum=_call("fmin_nan", lambda a, b: a if a < b or a != a else b),
     maximum=_call("fmax_nan", lambda a, b: a if a > b or a != a else b),
-    clip=None, where=_where,
+    clip=_clip, where=_where,
     pi=math.pi, e=math.e, inf=math.inf,
 )
-TRACE.clip = _clip
 
 #: Helpers the traced lines call, as source for the compiled module (numba compiles them too).
 PRELUDE = '''
