@@ -11,6 +11,7 @@ class Progress:
 
     def __init__(self, label: str, total: float, unit: str = "s", delay: float = 2.0):
         self.label, self.total, self.unit, self.delay = label, total, unit, delay
+        self.digits = 0 if isinstance(total, int) else 1  # counts (runs) as counts, times to 0.1 s
         self.t0 = time.monotonic()
         self._bar = None
         self._task = None
@@ -26,8 +27,10 @@ class Progress:
                 from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
                 from rich.progress import Progress as RichProgress
 
+                d = self.digits
+                count = f"{{task.completed:.{d}f}}/{{task.total:.{d}f}} {self.unit}"
                 self._bar = RichProgress(TextColumn("{task.description}"), BarColumn(),
-                                         TextColumn("{task.completed:.1f}/{task.total:.1f} " + self.unit),
+                                         TextColumn(count),
                                          TextColumn("{task.fields[note]}"), TimeRemainingColumn(),
                                          transient=True)
                 self._bar.start()
@@ -35,7 +38,9 @@ class Progress:
             self._bar.update(self._task, completed=done, note=note)
         elif now - self._last_line >= 10.0:
             self._last_line = now
-            print(f"{self.label}: {done:.1f}/{self.total:.1f} {self.unit} {note}", file=sys.stderr, flush=True)
+            d = self.digits
+            print(f"{self.label}: {done:.{d}f}/{self.total:.{d}f} {self.unit} {note}", file=sys.stderr,
+                  flush=True)
 
     def close(self) -> None:
         if self._bar is not None:

@@ -339,6 +339,9 @@ def load(source: str):
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"dgvf_kernel_{digest}.py"
     if not path.exists():
+        # the only pause a user sees before the progress bar: say what it is, once
+        print(f"dgvf: compiling the simulator's kernel for this scenario (once: {folder})",
+              file=sys.stderr, flush=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(source)
         os.replace(tmp, path)  # atomic: parallel runs never read half a file
