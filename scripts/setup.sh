@@ -15,7 +15,7 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --require-hashes -r requirements-setup.lock
 # --compile-bytecode: byte-compile at install, once, so that no process compiles a library's
 # source at start-up (where PYTHONDONTWRITEBYTECODE is set, Python never writes the cache itself:
-# numba's import then took 1.8 s instead of 0.5 s, every robot process paid for zenoh and rerun)
+# numba's import then took 1.8 s instead of 0.3 s, every robot process paid for zenoh and rerun)
 .venv/bin/python -m uv pip install --quiet --python .venv/bin/python --require-hashes --compile-bytecode \
     -r requirements.lock
 # PYTHONWARNINGS: setuptools warns about every editable install with a package-dir map

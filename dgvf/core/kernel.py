@@ -370,12 +370,14 @@ class CompiledStepper:
         self.K, self.N = s.n + 1 + s.m, s.count
         self.H = np.array([h, h_max, h_min, 0.0, 0.0, 0.0])
         self.REF = np.array([np.asarray(r, dtype=float) for r in sim.refs])
-        self.EA = np.ascontiguousarray(sim.ea, dtype=np.int64)
-        self.EB = np.ascontiguousarray(sim.eb, dtype=np.int64)
-        self.KC = np.array(sim.kc, dtype=float)
-        self.LG = np.zeros(self.N) if sim.leader_gain is None else np.asarray(sim.leader_gain, float)
-        self.LEADER = np.zeros(3) if sim.leader is None else \
-            np.array([1.0, sim.leader.start, sim.leader.rate])
+        # the coordination's inputs, in the order the kernel's functions take them
+        self.graph = (self.REF, np.ascontiguousarray(sim.ea, dtype=np.int64),
+                      np.ascontiguousarray(sim.eb, dtype=np.int64), np.array(sim.kc, dtype=float),
+                      bool(sim.directed),
+                      np.zeros(self.N) if sim.leader_gain is None else
+                      np.asarray(sim.leader_gain, float),
+                      np.zeros(3) if sim.leader is None else
+                      np.array([1.0, sim.leader.start, sim.leader.rate]))
         self.n = s.n
         self._last = None
         # compile (or load from the cache) now, on a zero-length advance, so that the cost is
@@ -407,8 +409,7 @@ class CompiledStepper:
     def _call(self, t, t_end, Y):
         TA, TV, TL, TLAT = self._target()
         return self.module.advance(float(t), float(t_end), Y, self.H, self.P, TA, TV, TL, TLAT,
-                                   self.REF, self.EA, self.EB, self.KC, bool(self.sim.directed),
-                                   self.LG, self.LEADER, float(self.sim.atol),
+                                   *self.graph, float(self.sim.atol),
                                    float(self.sim.rtol))
 
     def _observe(self, t, y):
@@ -420,8 +421,7 @@ class CompiledStepper:
         Y = np.array(y, dtype=float)
         m = sim.s.m
         out = np.empty((1 + m + self.n, self.N))
-        self.module.observe(float(t), Y, self.P, TA, TV, TL, TLAT, PT, self.REF, self.EA, self.EB,
-                            self.KC, bool(sim.directed), self.LG, self.LEADER, out)
+        self.module.observe(float(t), Y, self.P, TA, TV, TL, TLAT, PT, *self.graph, out)
         self._last = (t, out, PT)
         return out
 
@@ -456,8 +456,7 @@ class CompiledStepper:
         out, C = np.empty_like(Y), np.empty((self.sim.s.m, self.N))
         TA, TV, TL, TLAT = self._target()
         self.module.stage(float(t), Y, out, C, np.empty(self.N), np.empty(self.N), self.P, TA, TV,
-                          TL, TLAT, self.REF, self.EA, self.EB, self.KC, bool(self.sim.directed),
-                          self.LG, self.LEADER)
+                          TL, TLAT, *self.graph)
         return out
 
     def advance(self, t: float, y: tuple, t_end: float) -> tuple:

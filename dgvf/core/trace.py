@@ -91,6 +91,13 @@ def literal(x: float) -> str:
     return repr(x)
 
 
+def _operator(op: str, reflected: bool = False):
+    """A binary operator of Sym: ``a op b`` (or ``b op a`` for the reflected form) as a line."""
+    def method(self, other):
+        return self._bin(op, other, reflected)
+    return method
+
+
 class Sym:
     """A traced value: arithmetic on it appends a line to its tape."""
 
@@ -104,47 +111,13 @@ class Sym:
         a, b = self.name, self.tape.operand(other)
         return self.tape.new(f"({b} {op} {a})" if reflected else f"({a} {op} {b})")
 
-    def __add__(self, o):
-        return self._bin("+", o)
-
-    def __radd__(self, o):
-        return self._bin("+", o, True)
-
-    def __sub__(self, o):
-        return self._bin("-", o)
-
-    def __rsub__(self, o):
-        return self._bin("-", o, True)
-
-    def __mul__(self, o):
-        return self._bin("*", o)
-
-    def __rmul__(self, o):
-        return self._bin("*", o, True)
-
-    def __truediv__(self, o):
-        return self._bin("/", o)
-
-    def __rtruediv__(self, o):
-        return self._bin("/", o, True)
-
-    def __pow__(self, o):
-        return self._bin("**", o)
-
-    def __rpow__(self, o):
-        return self._bin("**", o, True)
-
-    def __lt__(self, o):
-        return self._bin("<", o)
-
-    def __le__(self, o):
-        return self._bin("<=", o)
-
-    def __gt__(self, o):
-        return self._bin(">", o)
-
-    def __ge__(self, o):
-        return self._bin(">=", o)
+    __add__, __radd__ = _operator("+"), _operator("+", reflected=True)
+    __sub__, __rsub__ = _operator("-"), _operator("-", reflected=True)
+    __mul__, __rmul__ = _operator("*"), _operator("*", reflected=True)
+    __truediv__, __rtruediv__ = _operator("/"), _operator("/", reflected=True)
+    __pow__, __rpow__ = _operator("**"), _operator("**", reflected=True)
+    __lt__, __le__ = _operator("<"), _operator("<=")
+    __gt__, __ge__ = _operator(">"), _operator(">=")
 
     def __neg__(self):
         return self.tape.new(f"(-{self.name})")
