@@ -1,6 +1,7 @@
 # dgvf's images, built by `dgvf up` (dgvf/runtime/containers/images.py) with the repository as context:
 #   --target robot    agents, the target and the epoch barrier: Python, msgspec, eclipse-zenoh, dgvf
 #   --target monitor  the same plus the Rerun SDK (without its viewer: the monitor writes a file)
+#   --target plant    the same as robot plus numpy, MuJoCo and numba: `dgvf plant --engine mujoco`
 # BASE_IMAGE: Python 3.11 with venv, e.g. the Debian base of deploy/base-image.sh (no registry
 # needed) or python:3.11-slim. Wheels only: no compiler anywhere.
 # Layers: base | dependencies (change with deploy/requirements-*.txt) | dgvf (changes with the code).
@@ -40,4 +41,16 @@ FROM ${BASE_IMAGE} AS monitor
 COPY --from=deps-monitor /opt/venv /opt/venv
 COPY --from=app /opt/app /opt/app
 ENV PATH=/opt/venv/bin:$PATH PYTHONPATH=/opt/app PYTHONDONTWRITEBYTECODE=1 DGVF_CACHE_DIR=/var/cache/dgvf
+ENTRYPOINT ["python", "-m", "dgvf.cli"]
+
+FROM deps-robot AS deps-plant
+COPY deploy/requirements-plant.txt /opt/req/
+RUN /opt/tools/bin/pip --python /opt/venv/bin/python install -r /opt/req/requirements-plant.txt
+
+FROM ${BASE_IMAGE} AS plant
+COPY --from=deps-plant /opt/venv /opt/venv
+COPY --from=app /opt/app /opt/app
+# numba's cache of the onboard controllers, compiled when the plant first starts
+ENV PATH=/opt/venv/bin:$PATH PYTHONPATH=/opt/app PYTHONDONTWRITEBYTECODE=1 DGVF_CACHE_DIR=/var/cache/dgvf \
+    NUMBA_CACHE_DIR=/tmp/numba
 ENTRYPOINT ["python", "-m", "dgvf.cli"]

@@ -48,6 +48,9 @@ class Status:
                 f"path {path:.2e} m  coord {coord:.2e}  "
                 f"msgs {msgs['received']} recv, {msgs['dropped_by_faults']} dropped, "
                 f"latency p50 {lat['p50']} p99 {lat['p99']} ms")
+        if obs.plant is not None:
+            text += (f"  plant {obs.plant.real_time_factor:.1f}x real time, "
+                     f"{sum(c[2] for c in obs.plant.collisions)} collisions")
         if self.tty:
             if self._live is None:
                 from rich.live import Live
@@ -128,6 +131,7 @@ class Monitor:
             self.poses = net.ring(keys.pose(s.spec.target.name), max(64, round(s.spec.target.rate_hz / 10)))
         self.events = net.ring(keys.events, 256)
         self.commands = net.ring(keys.command, 16)
+        self.plant = net.ring(keys.plant_status, 16) if s.spec.plant.kind == "external" else None
         self.alive = net.liveliness(keys.alive_all, 1 << 12)
         # subscribed: the launcher starts the run once this token (and every agent's) is up
         self.token = net.token(keys.alive("monitor", "monitor"))
@@ -173,6 +177,10 @@ class Monitor:
         for ring in self.stats:
             for smp in ring.samples():
                 obs.add_stats(smp.payload, smp.key)
+        if self.plant is not None:
+            for payload in self.plant.payloads():
+                if (status := obs.add_plant_status(payload)) is not None and rec:
+                    rec.plant(status)
         for ring in self.states:
             for smp in ring.samples():
                 if (text := obs.add_state(smp.payload, smp.key)) and rec:
@@ -206,6 +214,16 @@ class Monitor:
                 self.say(f"t = {self.until:g} s reached, but robots {', '.join(map(str, holding[:20]))} were "
                          "holding their last good state at the end: their loop guard refused the steps "
                          "(messages.guard_events; each agent's log says why)")
+            if state == "completed" and obs.plant is not None and obs.plant.resets:
+                state = "failed"
+                self.say(f"t = {self.until:g} s reached, but the plant's physics diverged {obs.plant.resets} times "
+                         "and MuJoCo reset its world to the start (the plant's log says when)")
+            if state == "completed" and obs.plant is not None and obs.plant.behind:
+                # the robots moved in slow motion: nothing measured in this run is what real time gives
+                state = "failed"
+                self.say(f"t = {self.until:g} s reached, but the plant's world could not keep up with the clock "
+                         f"for {obs.plant.behind} s (it ran at {obs.plant.real_time_factor:.2f} times real time; "
+                         "the plant's log says when)")
         elif not stopped:
             state = "failed"   # gave up: no telemetry by the end
         for smp in obs.ready(final=True):

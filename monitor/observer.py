@@ -87,6 +87,7 @@ class Observer:
         self.violations = self.violating_samples = 0
         limits = derive(s)
         self.lead = 2 * self.period + limits.clock_skew * time_scale
+        self.plant: protocol.PlantStatus | None = None   # the plant's latest account (external plant)
         self.pose_admission = None
         if s.spec.target is not None:
             self.pose_admission = PoseAdmission(limits, limits.target_speed, s.spec.target.noise_std, self.lead,
@@ -116,6 +117,35 @@ class Observer:
         msg = self.validator.stats(payload, protocol.Keys.agent_id(key))
         if msg is not None and 0 <= msg.id < self.s.count:
             self.stats[msg.id] = msg
+
+    def add_plant_status(self, payload: bytes) -> protocol.PlantStatus | None:
+        """The plant's account, if it is the newest (of its incarnation, or of a restarted plant)."""
+        msg = self.validator.plant_status(payload, self.s.count)
+        if msg is not None and (self.plant is None or msg.inc != self.plant.inc or msg.seq > self.plant.seq):
+            self.plant = msg
+            return msg
+        return None
+
+    def plant_report(self) -> dict | None:
+        """The summary's ``plant`` block (external plants): which engine moved the robots, how fast
+        its world ran, and the collisions of the robots' bodies (mujoco; the kinematic stand-in has
+        no bodies: null)."""
+        spec = self.s.spec.plant
+        if spec.kind != "external":
+            return None
+        msg = self.plant
+        if msg is None:
+            return {"engine": spec.engine, "heard": False}
+        pairs = {f"{i}-{j}": n for i, j, n, _ in msg.collisions}
+        return {"engine": msg.engine, "heard": True, "t": round(msg.t_sim, 3),
+                "real_time_factor": round(msg.real_time_factor, 2), "seconds_behind": msg.behind,
+                "ticks_missed": msg.missed, "closest": None if msg.closest < 0 else round(msg.closest, 6),
+                "closest_at": round(msg.closest_t, 3),
+                "collisions": None if msg.engine == "kinematic" else sum(pairs.values()),
+                "collisions_per_pair": None if msg.engine == "kinematic" else pairs,
+                "contact_time": None if msg.engine == "kinematic" else
+                round(sum(c[3] for c in msg.collisions) / self.s.spec.plant.physics_rate_hz, 4),
+                "physics_resets": None if msg.engine == "kinematic" else msg.resets}
 
     def add_pose(self, payload: bytes) -> None:
         msg = self.validator.pose(payload, self.n)
@@ -286,6 +316,8 @@ class Observer:
         if s.leader is not None:
             extra["leader"] = {"robots": list(s.leader.robots), "kc": s.leader.kc,
                                "error_max": None if last is None or math.isnan(last.leader) else last.leader}
+        if (plant := self.plant_report()) is not None:
+            extra["plant"] = plant
         D = s.spec.safety.distance
         extra["safety"] = {"distance": D, "min_distance": None if math.isinf(self.min_distance) else
                            round(self.min_distance, 6), "violations": self.violations,

@@ -48,8 +48,10 @@ class Recording:
                   rrb.TimeSeriesView(origin="/errors/speed", name="speed errors |w' - w*'|")]
         if s.leader is not None:
             panels.append(rrb.TimeSeriesView(origin="/errors/leader", name="leader error"))
-        panels += [rrb.TimeSeriesView(origin="/safety", name="closest pair (m)"),
-                   rrb.TextLogView(origin="/log", name="events")]
+        panels.append(rrb.TimeSeriesView(origin="/safety", name="closest pair (m)"))
+        if s.spec.plant.kind == "external":
+            panels.append(rrb.TimeSeriesView(origin="/plant", name="plant: real-time factor, collisions"))
+        panels.append(rrb.TextLogView(origin="/log", name="events"))
         blueprint = rrb.Blueprint(rrb.Horizontal(
             rrb.Spatial3DView(origin="/world", name="world"), rrb.Vertical(*panels), column_shares=[3, 2]))
         self.url = None
@@ -109,6 +111,12 @@ class Recording:
     def event(self, t: float, text: str, level: str = "INFO") -> None:
         self.rec.set_time("sim_time", duration=t)
         self.rec.log("log", self.rr.TextLog(text, level=level))
+
+    def plant(self, status) -> None:
+        """The plant's account (protocol.PlantStatus): its world's speed and the collisions so far."""
+        self.rec.set_time("sim_time", duration=status.t_sim)
+        self.rec.log("plant/real_time_factor", self.rr.Scalars([status.real_time_factor]))
+        self.rec.log("plant/collisions", self.rr.Scalars([sum(c[2] for c in status.collisions)]))
 
     def sample(self, sample) -> None:
         rr, rec = self.rr, self.rec

@@ -11,18 +11,28 @@ restarted agent finds its robot where it stopped.
 It ticks on the shared clock (the launcher's epoch, or --epoch) like the agents. A command acts
 `plant.latency_ms` after its own time stamp (a ROS 2 Twist has none: after its arrival), so the
 latency a robot shows is the scenario's, not the plant's own polling period.
+
+`plant.engine` says what moves the robots: the kinematic stand-in (plant/robots.py) or MuJoCo
+(plant/physics.py: mass, motors, onboard controllers, contacts). Twice a simulated second, and at
+every new collision, the plant publishes its account on ``plant/status`` (protocol.PlantStatus)
+for the monitor's summary. On the wall clock it also judges itself: a second of the clock in
+which its world took longer than the run allows (time scale included) is a second behind, said
+in its log and counted, and the monitor fails a run whose plant fell behind: robots that move in
+slow motion would make every number of the run a lie.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import time
 from collections import Counter
 
 from dgvf.core.scenario import Scenario
 from dgvf.runtime import protocol
 from dgvf.runtime.clock import WALL, Grid
 from dgvf.runtime.net import Stop, serve
+from dgvf.runtime.protocol.keys import new_incarnation
 from dgvf.runtime.robot_io import RobotIO
 
 from .robots import Fleet
@@ -49,7 +59,13 @@ class Plant:
     def __init__(self, s: Scenario, time_scale: float = 1.0, clock=WALL, say=log):
         plant, safety = s.spec.plant, s.spec.safety
         self.s, self.clock, self.time_scale, self.log = s, clock, time_scale, say
-        self.fleet = Fleet(s)
+        if plant.engine == "mujoco":
+            from .physics import PhysicsFleet  # only this plant imports mujoco
+
+            PhysicsFleet.quiet(say)
+            self.fleet = PhysicsFleet(s)
+        else:
+            self.fleet = Fleet(s)
         self.period = 1.0 / plant.pose_rate_hz
         self.period_wall = self.period / time_scale
         self.sensed_every = max(1, round(plant.pose_rate_hz / safety.sensed_rate_hz))
@@ -59,6 +75,14 @@ class Plant:
         self.ages = Counter()        # commands by their age at arrival (sim ms)
         self.missed = 0              # ticks the plant missed
         self.closest = (math.inf, 0.0)   # (m, t): the closest two robots came, true positions, every tick
+        self.status_at = 0.0     # s, simulated: the next status message (twice a second)
+        self.inc, self.seq = new_incarnation(), 0
+        self.busy = 0.0          # wall s the world took, this second of the clock and over the run
+        self.busy_total = 0.0
+        self.simulated = 0.0
+        self.window_start: int | None = None
+        self.behind = 0          # seconds of the clock in which the world could not keep up
+        self.collided = 0        # collisions the last status message told
 
     def attach(self, net) -> None:
         # not express: every robot's pose goes out at once, and batched they fit in one or two
@@ -67,6 +91,7 @@ class Plant:
         self.sensed_pubs = [net.publisher(r.sensed_key) for r in self.io] if self.s.spec.safety.distance > 0 else None
         self.cmds = [net.ring(r.cmd_key, 8) for r in self.io]
         self.token = net.token(protocol.Keys(self.s.name).alive("plant", "plant"))
+        self.status_pub = net.publisher(protocol.Keys(self.s.name).plant_status, reliable=True)
 
     def begin(self, epoch: float) -> None:
         for r in self.io:
@@ -100,8 +125,12 @@ class Plant:
                 # a robot polled at 25 Hz must not add 40 ms of its own
                 robot.command(min(cmd.t_sim, t), cmd.u)
                 self.ages[round(1e3 * (t - cmd.t_sim))] += 1   # ms
+        began = time.perf_counter()
         fleet.step(self.t_prev, t - self.t_prev)
+        self.busy += time.perf_counter() - began
+        self.simulated += t - self.t_prev
         self.t_prev = t
+        self._keep_up(k)
         self.closest = min(self.closest, (fleet.min_distance(), t))   # the truth the monitor's samples can miss
         poses = [fleet.measured(i) for i in range(self.s.count)]
         for i, (p, theta) in enumerate(poses):
@@ -111,7 +140,46 @@ class Plant:
             for i in range(self.s.count):
                 msg = protocol.Sensed(protocol.VERSION, i, k, t, now, fleet.sensed(i, poses), fleet.own(i, poses))
                 self.sensed_pubs[i].put(protocol.encode(msg))
+        collided = sum(fleet.collisions.values())
+        if t >= self.status_at or collided > self.collided:
+            self.collided = collided
+            self.status_at = max(self.status_at, math.floor(2 * t) / 2 + 0.5)
+            self.status_pub.put(protocol.encode(self.status(t)))
         self.grid.k += 1
+
+    def _keep_up(self, k: int) -> None:
+        """Whether the world kept up with the clock over the last second of it (wall clock only:
+        on a virtual clock, dgvf.runtime.lockstep, time is what the driver says)."""
+        if self.window_start is None:
+            self.window_start = k
+        ticks = k - self.window_start
+        if ticks * self.period < 1.0:
+            return
+        allowed = ticks * self.period_wall   # wall s the clock gave this window
+        if self.clock is WALL and self.busy > allowed:
+            self.behind += 1
+            if self.behind == 1 or self.behind % 10 == 0:
+                self.log(f"cannot keep up: the world took {self.busy:.2f} s of wall time for {allowed:.2f} s "
+                         f"({ticks * self.period / self.busy:.2f} times real time; the run needs {self.time_scale:g}); "
+                         f"{self.behind} s behind so far: the run will be reported failed")
+        self.busy_total += self.busy
+        self.busy, self.window_start = 0.0, k
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall second of the plant's world over the run (0: not measured)."""
+        busy = self.busy_total + self.busy
+        return self.simulated / busy if busy > 0 else 0.0
+
+    def status(self, t: float) -> protocol.PlantStatus:
+        self.seq += 1
+        fleet = self.fleet
+        closest, when = self.closest
+        return protocol.PlantStatus(
+            protocol.VERSION, self.inc, self.seq, t, self.clock.now(), self.s.spec.plant.engine,
+            self.real_time_factor, self.behind, self.missed, -1.0 if math.isinf(closest) else closest, when,
+            [[i, j, n, fleet.contact_steps.get((i, j), 0)] for (i, j), n in sorted(fleet.collisions.items())],
+            fleet.resets)
 
     def report(self, reason: str) -> None:
         robots, ages = self.fleet.robots, self.ages
@@ -122,6 +190,12 @@ class Plant:
             f"watchdog stops: {sum(r.watchdog for r in robots)}; ticks missed: {self.missed}")
         self.log(f"closest pair (true positions, every tick): {self.closest[0]:.4f} m at t = {self.closest[1]:.2f} s "
             f"(safety distance {self.s.spec.safety.distance:g} m)")
+        if self.s.spec.plant.engine == "mujoco":
+            pairs = ", ".join(f"{i}-{j}: {n}" for (i, j), n in sorted(self.fleet.collisions.items())) or "none"
+            self.log(f"collisions (contacts between robots' bodies), per pair: {pairs}; the world diverged and "
+                     f"was reset {self.fleet.resets} times")
+        self.log(f"the world ran at {self.real_time_factor:.1f} times real time ({self.s.spec.plant.engine}); "
+                 f"seconds behind the clock: {self.behind}")
         if ages:
             self.log(f"command age at arrival (sim ms): p50 {_quantile(ages, 0.5)}, p99 {_quantile(ages, 0.99)}, "
                 f"max {max(ages)}")

@@ -17,6 +17,7 @@ import math
 import random
 from collections import deque
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 from dgvf.core.kinematics import move, saturate
 from dgvf.core.scenario import Scenario
@@ -62,24 +63,35 @@ class Robot:
             out.append(self.u[2])
         return [*out, self.u[1]]
 
+    def take(self, t: float, first: bool = True) -> None:
+        """The command in force at t (``u``, or ``stopped``): the due ones taken, in order.
+        ``first``: t is where a step starts, so a command due before it came late."""
+        due = 0
+        while self.queue and self.queue[0][0] <= t + 1e-12:
+            t_acts, self.u = self.queue.popleft()
+            due += 1
+            if first and t_acts < t - 1e-9:
+                self.late += 1
+        self.superseded += max(0, due - 1)
+        was = self.stopped
+        self.stopped = t - self.last_command > self.command_timeout or not self.u
+        if self.stopped and not was:
+            self.watchdog += 1
+
+    def next_change(self) -> float:
+        """The first time ``take`` may change what is in force: the next command due, or (for a
+        moving robot) its watchdog."""
+        due = self.queue[0][0] if self.queue else math.inf
+        return min(due, self.last_command + self.command_timeout) if not self.stopped else due
+
     def step(self, t: float, dt: float) -> None:
         """Move from t to t + dt, each command from the moment it acts (within the step too)."""
         end = t + dt
         first = True
         while True:
-            due = 0
-            while self.queue and self.queue[0][0] <= t + 1e-12:
-                t_acts, self.u = self.queue.popleft()
-                due += 1
-                if first and t_acts < t - 1e-9:
-                    self.late += 1
-            self.superseded += max(0, due - 1)
+            self.take(t, first)
             first = False
             until = min(end, self.queue[0][0]) if self.queue else end
-            was = self.stopped
-            self.stopped = t - self.last_command > self.command_timeout or not self.u
-            if self.stopped and not was:
-                self.watchdog += 1
             if not self.stopped and until > t:
                 x, self.theta = move(tuple(self.x), self.theta, self.u, until - t, self.unicycle)
                 self.x[:] = x
@@ -89,6 +101,10 @@ class Robot:
 
 
 class Fleet:
+    # robots without bodies: nothing touches, nothing diverges (plant/physics.py counts both)
+    collisions = contact_steps = MappingProxyType({})   # (i, j) -> contacts begun, physics steps in contact
+    resets = 0
+
     def __init__(self, s: Scenario):
         plant = s.spec.plant
         self.s, self.n = s, s.n
@@ -125,13 +141,17 @@ class Fleet:
             if j != i:
                 d = [a - b for a, b in zip(pj, pi, strict=True)]
                 if math.sqrt(sum(c * c for c in d)) <= self.sensing_range:
-                    out.append([*d, th, *self.robots[j].velocity()])
+                    out.append([*d, th, *self.velocity(j)])
         return out
+
+    def velocity(self, i: int) -> list[float]:
+        """Robot i's velocity in the world frame and its turn rate: [vx, vy(, vz), omega]."""
+        return self.robots[i].velocity()
 
     def own(self, i: int, poses: list[tuple[tuple[float, ...], float]]) -> list[float]:
         """Robot i as its sensor measures itself: [theta, vx, vy(, vz), omega] (the heading of
         the measured pose, as the others see it)."""
-        return [poses[i][1], *self.robots[i].velocity()]
+        return [poses[i][1], *self.velocity(i)]
 
     def min_distance(self) -> float:
         pts = [r.x for r in self.robots]

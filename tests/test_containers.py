@@ -269,10 +269,21 @@ def test_schedule_errors_name_the_file_and_the_key(tmp_path, entry, key, message
     assert e.value.source == str(user) and e.value.key == key and message in e.value.message
 
 
-def test_an_external_plant_is_refused_before_anything_starts():
-    with pytest.raises(ScenarioError) as e:
-        prepare("paper-experiment-circle", ["plant.kind=external"])
-    assert e.value.key == "plant.kind" and "dgvf run --plant external" in e.value.message
+def test_an_external_plant_gets_a_plant_container_and_a_physics_plant_its_own_image(tmp_path):
+    """`dgvf up --plant external` adds `dgvf plant` in site a on the robot image, `--plant mujoco`
+    on the plant image (MuJoCo is in no other); the barrier waits for it too."""
+    plan, _ = generate(tmp_path / "k", "paper-experiment-circle", plant="external")
+    services = compose.services(plan)
+    assert services["plant"]["image"] == services["agent-0"]["image"]
+    assert services["plant"]["command"][:3] == ["plant", "--scenario", "paper-experiment-circle"]
+    assert "--plant" in services["barrier"]["command"]
+    plan, _ = generate(tmp_path / "m", "safety-head-on", plant="mujoco", sites=2)
+    services = compose.services(plan)
+    assert services["plant"]["image"] == "${DGVF_PLANT_IMAGE:-dgvf-plant:latest}"
+    assert services["plant"]["networks"] == ["site-a"]
+    cmd = services["plant"]["command"]
+    assert "plant.engine=mujoco" in cmd and "plant.engine=mujoco" in services["agent-1"]["command"]
+    assert "plant" not in compose.services(generate(tmp_path / "i", "paper-experiment-circle")[0])
 
 
 def test_faults_containers_cannot_act_out_are_refused_before_anything_starts(tmp_path):
@@ -299,7 +310,9 @@ def test_faults_containers_cannot_act_out_are_refused_before_anything_starts(tmp
 def test_container_requirements_pin_what_pyproject_pins():
     deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     pins = {re.split(r"[<>=!~ ]", d, maxsplit=1)[0]: d.replace(" ", "") for d in deps}
-    for name in ("requirements-robot.txt", "requirements-monitor.txt"):
+    deps += tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]["physics"]
+    pins = {re.split(r"[<>=!~ ]", d, maxsplit=1)[0]: d.replace(" ", "") for d in deps}
+    for name in ("requirements-robot.txt", "requirements-monitor.txt", "requirements-plant.txt"):
         for line in (ROOT / "deploy" / name).read_text().splitlines():
             line = line.split("#")[0].strip()
             if line and not line.startswith("-r"):
@@ -336,10 +349,11 @@ def test_the_robot_image_is_lean_and_the_monitor_image_records(images):
     print(f"image sizes (MB): {sizes}")
     assert sizes[images.robot] < 500 and sizes[images.router] < 500
     probe = ("import importlib.util as u, shutil\n"
-             "print(*[n for n in ('numpy', 'sympy', 'matplotlib', 'rich', 'rerun', 'pip', 'setuptools')"
+             "print(*[n for n in ('numpy', 'sympy', 'matplotlib', 'rich', 'rerun', 'mujoco', 'numba', 'pip',"
+             " 'setuptools')"
              " if u.find_spec(n)], *[c for c in ('gcc', 'cc', 'pip') if shutil.which(c)])\n")
     found = dk.docker("run", "--rm", "--entrypoint", "python", images.robot, "-c", probe).split()
-    assert found == []  # a robot needs neither numpy, sympy, matplotlib, rich nor a compiler
+    assert found == []  # a robot needs neither numpy, sympy, matplotlib, rich, physics nor a compiler
     found = dk.docker("run", "--rm", "--entrypoint", "python", images.monitor, "-c", probe).split()
     assert sorted(found) == ["numpy", "rerun"]
     assert "zenohd v1.10.2" in dk.docker("run", "--rm", images.router, "--version")
@@ -570,6 +584,24 @@ def test_a_closed_network_in_containers_refuses_a_stranger(container_run):
 @docker_test
 def test_a_container_run_leaves_nothing_behind(container_run):
     assert container_run.left == [] and container_run.processes == []
+
+
+@docker_test
+def test_robots_with_mass_in_containers(images, tmp_path):
+    """`dgvf up safety-head-on --plant mujoco`: the plant container (its own image, built here if
+    missing: about 2 minutes on a fresh machine) runs the MuJoCo world; two robots driven into
+    each other without the filter collide, and the summary counts it as in `dgvf run`."""
+    env = run_env()
+    out = tmp_path / "out"
+    proc = subprocess.run([*DGVF, "up", "safety-head-on", "--plant", "mujoco", "--duration", "8", "--set",
+                           "safety.distance=0", "--out", str(out)], env=env, capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    plant = summary["plant"]
+    assert plant["engine"] == "mujoco" and plant["collisions"] >= 1 and plant["seconds_behind"] == 0, plant
+    assert "collisions (contacts between robots' bodies), per pair: 0-1:" in (out / "logs" / "plant.log").read_text()
+    assert _left(_project(proc.stderr)) == [] and processes_with(env) == []
 
 
 @docker_test

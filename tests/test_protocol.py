@@ -182,7 +182,8 @@ def shaped_like(struct) -> st.SearchStrategy[bytes]:
 
 
 SHAPES = {"coord": p.Coord, "pose": p.Pose, "state": p.State, "stats": p.Stats, "event": p.Event,
-          "robot pose": p.RobotPose, "command": p.Command, "sensed": p.Sensed, "leader": p.Leader}
+          "robot pose": p.RobotPose, "command": p.Command, "sensed": p.Sensed, "leader": p.Leader,
+          "plant status": p.PlantStatus}
 DECODERS = {
     "coord": lambda v, b: v.coord(b, 3, 2),
     "pose": lambda v, b: v.pose(b, 2),
@@ -196,6 +197,7 @@ DECODERS = {
     "leader": lambda v, b: v.leader(b),
     "reconfigure": lambda v, b: v.reconfigure(b),
     "fleet config": lambda v, b: v.fleet_config(b),
+    "plant status": lambda v, b: v.plant_status(b, 3),
 }
 
 
@@ -224,3 +226,15 @@ def test_no_payload_makes_a_decoder_raise(name):
         with open(report, "a") as fh:
             fh.write(json.dumps({"decoder": name, "payloads": seen[0], "seconds": time.perf_counter() - t0,
                                  "rejected": dict(v.rejected)}) + "\n")
+
+
+def test_the_plants_status_round_trips_and_a_pair_or_an_engine_that_is_not_one_is_refused():
+    msg = p.PlantStatus(p.VERSION, 7, 1, 2.0, 1.7e9, "mujoco", 12.5, 0, 0, 0.1, 1.0, [[0, 2, 1, 30]], 0)
+    v = p.Validator()
+    assert v.plant_status(p.encode(msg), 3) == msg
+    assert v.plant_status(p.encode(msgspec.structs.replace(msg, collisions=[[2, 0, 1, 30]])), 3) is None
+    assert v.last == "wrong length"
+    assert v.plant_status(p.encode(msgspec.structs.replace(msg, engine="bullet")), 3) is None
+    assert v.last == "malformed"
+    assert v.plant_status(p.encode(msgspec.structs.replace(msg, behind=-1)), 3) is None
+    assert v.last == "bad counter"

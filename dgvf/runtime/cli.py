@@ -85,6 +85,8 @@ def cmd_target(args) -> int:
 def cmd_plant(args) -> int:
     from dgvf.plant.main import run
 
+    if args.engine is not None:
+        args.overrides = [*args.overrides, "plant.kind=external", f"plant.engine={args.engine}"]
     return run(_load(args), _connect(args), args.epoch, args.time_scale, args.exit_with_parent,
                credentials=_credentials(args, "plant"), zenoh_config=args.zenoh_config)
 
@@ -161,6 +163,9 @@ def add_commands(sub) -> None:
 
     p = sub.add_parser("plant", help="simulate the robots' hardware and motion capture (external plant)")
     _common(p)
+    p.add_argument("--engine", choices=["kinematic", "mujoco"],
+                   help="kinematic: a command is the robot's velocity at once; mujoco: robots with mass, motors "
+                        "and onboard controllers in one physics world (default: the scenario's plant.engine)")
     p.set_defaults(func=cmd_plant)
 
     p = sub.add_parser("monitor", help="observe a swarm: errors, statistics, Rerun recording, summary")
@@ -186,10 +191,10 @@ def add_commands(sub) -> None:
     p.add_argument("--jitter-ms", type=positive, help="... with this jitter (ms)")
     p.add_argument("--loss-pct", type=finite, help="inject this loss on every link (percent)")
     p.add_argument("--start-timeout", type=positive, help="seconds to wait for every agent to come up")
-    p.add_argument("--plant", choices=["internal", "external"],
+    p.add_argument("--plant", choices=["internal", "external", "mujoco"],
                    help="internal: each agent simulates its robot; external: `dgvf plant` does, and the "
-                        "agents only read poses and send commands, as with real robots (default: the "
-                        "scenario's plant.kind)")
+                        "agents only read poses and send commands, as with real robots; mujoco: external, "
+                        "with `dgvf plant --engine mujoco` (robots with mass) (default: the scenario's plant.kind)")
     p.add_argument("--restart", choices=["never", "on-failure"], default="never",
                    help="restart an agent (or the target) that dies, with backoff (default never)")
     p.add_argument("--agent-start", choices=["fork", "exec"], default="fork",

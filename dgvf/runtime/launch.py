@@ -99,7 +99,9 @@ class Launcher:
     def __init__(self, scenario: str, overrides: list[str], options: RunOptions):
         self.scenario, self.options = scenario, options
         self.overrides = list(overrides) + fault_overrides(options.delay_ms, options.jitter_ms, options.loss_pct)
-        if options.plant is not None:
+        if options.plant == "mujoco":
+            self.overrides += ["plant.kind=external", "plant.engine=mujoco"]
+        elif options.plant is not None:
             self.overrides.append(f"plant.kind={options.plant}")
         if options.duration is not None:
             self.overrides.append(f"duration={float(options.duration)}")
@@ -229,6 +231,10 @@ class Launcher:
         self.alive = net.liveliness(f"dgvf/{self.s.name}/alive/agent/*", 1 << 14)
         self.monitor_alive = net.liveliness(keys.alive("monitor", "monitor"), 16)
         self.monitor_up = False
+        # `dgvf plant` too, when it moves the robots (a physics world takes a second or two to build)
+        external = self.s.spec.plant.kind == "external"
+        self.plant_alive = net.liveliness(keys.alive("plant", "plant"), 16) if external else None
+        self.plant_up = not external
 
     def follow_liveliness(self) -> None:
         for smp in self.alive.samples():
@@ -237,6 +243,9 @@ class Launcher:
                 (self.up.add if smp.put else self.up.discard)(i)
         for smp in self.monitor_alive.samples():
             self.monitor_up = smp.put
+        if self.plant_alive is not None:
+            for smp in self.plant_alive.samples():
+                self.plant_up = smp.put
 
     def follow_commands(self) -> None:
         payloads = self.commands.payloads()
@@ -253,12 +262,13 @@ class Launcher:
     # --- the start barrier, the start, the run ---------------------------------------------------
 
     def wait_for_agents(self, stop: Stop) -> bool:
-        """Until every agent's liveliness token is up, and the monitor's, so that it sees the run
-        from its first sample (False: stopped, or not all came up in time)."""
+        """Until every agent's liveliness token is up, the plant's (external plants), and the
+        monitor's, so that it sees the run from its first sample (False: stopped, or not all came
+        up in time)."""
         s = self.s
         limit = self.options.start_timeout if self.options.start_timeout is not None else 30.0 + 0.5 * s.count
         deadline = time.monotonic() + limit
-        while len(self.up) < s.count or not self.monitor_up:
+        while len(self.up) < s.count or not self.monitor_up or not self.plant_up:
             if stop.stopped:
                 self.interrupted = True
                 return False
@@ -267,8 +277,9 @@ class Launcher:
                 say(f"{text} (before the start)")
             if time.monotonic() > deadline:
                 missing = sorted(set(range(s.count)) - self.up)
+                late = "monitor" if not self.monitor_up else "plant"
                 say(f"agents {missing[:20]} did not come up within {limit:.0f} s; stopping" if missing else
-                    f"the monitor did not come up within {limit:.0f} s (see {self.logs / 'monitor.log'}); stopping")
+                    f"the {late} did not come up within {limit:.0f} s (see {self.logs / (late + '.log')}); stopping")
                 return False
             time.sleep(0.05)
         return True

@@ -15,7 +15,8 @@ certificate the swarm's CA signed (mutual TLS), and then lets each identity do o
 | launcher   | the epoch reply, events, the config reply          | liveliness, the epoch query,      |
 |            |                                                    | command, the config query         |
 | commander  | command; queries config                            | the config reply                  |
-| plant      | robot/*/pose, robot/*/sensed, alive/plant          | robot/*/cmd, the epoch reply      |
+| plant      | robot/*/pose, robot/*/sensed, plant/status,        | robot/*/cmd, the epoch reply      |
+|            | alive/plant                                        |                                   |
 
 With `plant.format` a ROS 2 layout, a robot's pose and command keys are the ROS 2 topics' keys
 (dgvf.runtime.robot_io: rmw_zenoh's or zenoh-bridge-ros2dds's) instead of robot/i/{pose,cmd},
@@ -243,7 +244,7 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
           *({**r, "id": r["id"].format("commander")} for r in config_client))
     poses = [r.pose_key for r in robots] if ros else [f"dgvf/{s.name}/robot/*/pose"]
     commands = [r.cmd_key for r in robots] if ros else [f"dgvf/{s.name}/robot/*/cmd"]
-    sensed = [f"dgvf/{s.name}/robot/*/sensed"]
+    sensed = [f"dgvf/{s.name}/robot/*/sensed", k.plant_status]   # and the plant's account for the monitor
     # rmw_zenoh's graph (liveliness tokens); zenoh-bridge-ros2dds keeps the ROS graph in DDS
     graph = [f"@ros2_lv/{s.spec.plant.domain_id}/**"] if s.spec.plant.format == "rmw_zenoh" else []
     grant("plant",

@@ -35,6 +35,7 @@ from dgvf.core.scenario.validate import (
     check_limits,
     check_network,
     check_parameters,
+    check_plant,
 )
 from dgvf.core.shapes import glyph_points, text_points
 
@@ -123,6 +124,7 @@ class Resolver:
         check_faults(spec, source, total)
         check_limits(spec, source)
         check_network(spec, source)
+        check_plant(spec, source)
         if spec.target is not None:
             scenario.target_motion = self.motion(spec.target.motion, "target.motion")  # reads a replay file
             scenario.leader = self.leader(scenario)

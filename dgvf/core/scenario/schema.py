@@ -368,6 +368,55 @@ class Plant(_Strict, kw_only=True):
     pose_noise_std: NonNegative = 0.0    # m, `dgvf plant`: measurement noise on positions
     heading_noise_std: NonNegative = 0.0  # rad
     command_timeout: Positive = 0.3      # s, `dgvf plant`: a robot without a newer command stops
+    # `dgvf plant`: kinematic (a command is the robot's velocity at once) or mujoco (robots with
+    # mass, motors and an onboard controller: ground robots for 2D unicycles, quadrotors for 3D
+    # single integrators; plant/physics.py)
+    engine: Literal["kinematic", "mujoco"] = "kinematic"
+    physics_rate_hz: Annotated[float, Meta(ge=100, le=10_000)] = 500.0   # mujoco: physics steps per second
+    ground: GroundRobot = msgspec.field(default_factory=lambda: GroundRobot())
+    quadrotor: Quadrotor = msgspec.field(default_factory=lambda: Quadrotor())
+
+
+class GroundRobot(_Strict, kw_only=True):
+    """A differential-drive robot (plant.engine = "mujoco", unicycle scenarios): two driven wheels
+    and two ball casters under a cylindrical body, the size of a small lab robot (e-puck class).
+    Onboard, a wheel-speed PI loop turns the Twist (v, omega) into motor torques."""
+
+    radius: Positive = 0.035             # m, the body (what collides with other robots)
+    mass: Positive = 0.2                 # kg, the body
+    wheel_radius: Positive = 0.02        # m
+    wheel_track: Positive = 0.053        # m, between the wheels' contact points
+    wheel_mass: Positive = 0.01          # kg, each
+    wheel_torque_max: Positive = 0.02    # N m, each motor
+    armature: NonNegative = 1e-5         # kg m^2, each motor's rotor inertia seen at the wheel
+    friction: Positive = 1.0             # wheel-floor sliding friction coefficient
+    controller_rate_hz: Annotated[float, Meta(gt=0, le=10_000)] = 500.0   # the wheel-speed loop
+    kp: NonNegative = 2e-3               # N m per rad/s of wheel-speed error
+    ki: NonNegative = 2e-2               # N m per rad of integrated wheel-speed error
+
+
+class Quadrotor(_Strict, kw_only=True):
+    """A quadrotor in the plus configuration (plant.engine = "mujoco", 3D single-integrator
+    scenarios), 1 kg class. Onboard, a velocity loop sets the thrust vector and an attitude and
+    body-rate loop the torques (the cascade of PX4 or a Crazyflie); the rotors follow their
+    thrust commands with a first-order lag."""
+
+    mass: Positive = 1.0                 # kg
+    arm: Positive = 0.2                  # m, centre to rotor
+    rotor_radius: Positive = 0.06        # m (what collides: the body and the four rotors)
+    inertia: Annotated[list[Positive], Meta(min_length=3, max_length=3)] = msgspec.field(
+        default_factory=lambda: [0.01, 0.01, 0.018])   # kg m^2, about the body's x, y, z
+    thrust_max: Positive = 5.0           # N, each rotor (thrust to weight 2.0 at 1 kg)
+    torque_coefficient: Positive = 0.016  # m, a rotor's drag torque per newton of its thrust
+    motor_time_constant: Positive = 0.02  # s
+    drag: NonNegative = 0.1              # N per m/s, linear air drag
+    velocity_rate_hz: Annotated[float, Meta(gt=0, le=10_000)] = 100.0
+    attitude_rate_hz: Annotated[float, Meta(gt=0, le=10_000)] = 500.0
+    velocity_gain: Positive = 3.0        # 1/s
+    velocity_integral: NonNegative = 1.0  # 1/s^2 (takes up drag and a turning setpoint; overshoots a step by 6 %)
+    tilt_max: Annotated[float, Meta(gt=0, lt=1.5)] = 0.6   # rad
+    attitude_gain: Positive = 12.0       # 1/s, attitude error to body rate
+    rate_gain: Positive = 50.0           # 1/s, body-rate error to angular acceleration
 
 
 class Safety(_Strict, kw_only=True):

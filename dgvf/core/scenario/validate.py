@@ -141,3 +141,25 @@ def check_limits(spec: sc.ScenarioSpec, source: str) -> None:
             fail(source, "limits.workspace", f"give two corners of {n} coordinates")
         if any(a >= b for a, b in zip(lo, hi, strict=True)):
             fail(source, "limits.workspace", "each lower corner coordinate must be below the upper one")
+
+
+def check_plant(spec: sc.ScenarioSpec, source: str) -> None:
+    """A physics plant has a robot model for each kind of robot it is asked to move."""
+    plant = spec.plant
+    if plant.engine != "mujoco":
+        return
+    if plant.kind != "external":
+        fail(source, "plant.engine", "a physics plant moves the robots of an external plant: "
+             'set plant.kind = "external"')
+    wanted = {"unicycle": 2, "single_integrator": 3}   # ground robots, quadrotors
+    for key, robot in [("robot", spec.robot), *((f"groups[{j}].robot", g.robot) for j, g in enumerate(spec.groups))]:
+        if robot is not None and wanted[robot.model] != spec.dimension:
+            fail(source, "plant.engine", f"{key}.model = {robot.model!r} in {spec.dimension}D has no physics "
+                 "model: mujoco has ground robots for 2D unicycles and quadrotors for 3D single integrators")
+    rate = plant.physics_rate_hz
+    for key, value in [("ground.controller_rate_hz", plant.ground.controller_rate_hz),
+                       ("quadrotor.velocity_rate_hz", plant.quadrotor.velocity_rate_hz),
+                       ("quadrotor.attitude_rate_hz", plant.quadrotor.attitude_rate_hz)]:
+        if value > rate + 1e-9:
+            fail(source, f"plant.{key}", f"{value:g} Hz is above plant.physics_rate_hz = {rate:g} Hz: "
+                 "an onboard loop runs at most once a physics step")

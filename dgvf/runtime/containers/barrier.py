@@ -1,7 +1,8 @@
 """The start barrier of a container run: ``python -m dgvf.runtime.containers.barrier``.
 
 It answers the agents' and the target's query for the shared epoch (``dgvf/<swarm>/epoch``, as
-`dgvf run` does) once every agent's liveliness token (and the target's, with ``--target``) is up,
+`dgvf run` does) once every agent's liveliness token (and the target's, with ``--target``, and
+the plant's, with ``--plant``) is up,
 and keeps answering with the same epoch, so a container restarted later joins the same clock at
 once. It prints ``barrier: epoch E`` when it has chosen E (``dgvf up`` reads that line to time the
 fault schedule), and runs until it is stopped.
@@ -21,7 +22,8 @@ def say(text: str) -> None:
     print(f"barrier: {text}", file=sys.stderr, flush=True)
 
 
-def run(swarm: str, agents: int, target: bool, connect: list[str], credentials: str | None = None) -> int:
+def run(swarm: str, agents: int, target: bool, connect: list[str], credentials: str | None = None,
+        plant: bool = False) -> int:
     import zenoh
     from zenoh.handlers import FifoChannel
 
@@ -44,6 +46,7 @@ def run(swarm: str, agents: int, target: bool, connect: list[str], credentials: 
         alive = session.liveliness().declare_subscriber(keys.alive_all, FifoChannel(4096), history=True)
         up_agents: set[int] = set()
         up_target: set[str] = set()
+        up_plant: set[str] = set()
         told = 0.0
         while not stop.stopped and not epoch:
             while (smp := alive.try_recv()) is not None:
@@ -54,13 +57,16 @@ def run(swarm: str, agents: int, target: bool, connect: list[str], credentials: 
                     (up_agents.add if put else up_agents.discard)(i)
                 elif "/alive/target/" in key:
                     (up_target.add if put else up_target.discard)(key)
-            if len(up_agents) >= agents and (up_target or not target):
+                elif "/alive/plant/" in key:
+                    (up_plant.add if put else up_plant.discard)(key)
+            if len(up_agents) >= agents and (up_target or not target) and (up_plant or not plant):
                 epoch.append(time.time() + START_DELAY)
                 print(f"barrier: epoch {epoch[0]!r}", flush=True)
                 break
             if time.monotonic() - told > 5.0:
                 missing = sorted(set(range(agents)) - up_agents)
-                say(f"waiting for agents {missing}" + (" and the target" if target and not up_target else ""))
+                say(f"waiting for agents {missing}" + (" and the target" if target and not up_target else "")
+                    + (" and the plant" if plant and not up_plant else ""))
                 told = time.monotonic()
             stop.wait_until(time.time() + 0.05)
         while stop.wait_until(time.time() + 1.0):
@@ -77,10 +83,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--swarm", required=True, help="the scenario's name (the key prefix)")
     p.add_argument("--agents", type=int, required=True, help="how many agents to wait for")
     p.add_argument("--target", action="store_true", help="wait for the target too")
+    p.add_argument("--plant", action="store_true", help="wait for the plant too (an external plant)")
     p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT")
     p.add_argument("--credentials", metavar="DIR", help="present the launcher's certificate from DIR (mutual TLS)")
     args = p.parse_args(argv)
-    return run(args.swarm, args.agents, args.target, args.connect, args.credentials)
+    return run(args.swarm, args.agents, args.target, args.connect, args.credentials, args.plant)
 
 
 if __name__ == "__main__":

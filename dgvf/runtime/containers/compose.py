@@ -4,8 +4,9 @@ A site is a container network with its own Zenoh router (zenohd) and the robots 
 with several sites, the routers of sites b, c, ... connect to site a's router over one more
 network, ``wan`` (the inter-site link). Every process is a client of its own site's router,
 multicast scouting off, endpoints explicit. Site a also holds the barrier (the shared epoch),
-the target and the monitor. The same layout runs across machines: a router per host or site,
-each connecting to site a's, every process ``--connect``-ing to its local router.
+the target, the monitor and, with an external plant, `dgvf plant`. The same layout runs across
+machines: a router per host or site, each connecting to site a's, every process
+``--connect``-ing to its local router.
 
 With ``secure``, the network is closed (dgvf.runtime.security): every service mounts the CA's
 certificate and only its own identity's certificate and key from ``credentials/`` beside the
@@ -92,6 +93,7 @@ class Plan:
     time_scale: float = 1.0
     mounts: tuple[str, ...] = ()     # volumes of every service that reads the scenario
     secure: bool = False             # mutual TLS and access control, a key per container
+    plant: str | None = None         # an external plant's engine (kinematic, mujoco): its container
 
     def endpoint(self, site: Site) -> str:
         return f"{'tls' if self.secure else 'tcp'}/{site.router}:{ROUTER_PORT}"
@@ -159,11 +161,15 @@ def services(plan: Plan) -> dict:
     out["barrier"] = secured({"image": robot_image,
                               "entrypoint": ["python", "-m", "dgvf.runtime.containers.barrier"],
                               "command": ["--swarm", plan.name, "--agents", str(plan.robots),
-                                          *(["--target"] if plan.target else []), "--connect", plan.endpoint(home)],
+                                          *(["--target"] if plan.target else []),
+                                          *(["--plant"] if plan.plant else []), "--connect", plan.endpoint(home)],
                               "networks": [home.network], "depends_on": [home.router]}, "launcher")
     if plan.target:
         out["target"] = secured(dgvf(robot_image, home, ["target", *common, "--connect", plan.endpoint(home)]),
                                 "target")
+    if plan.plant:   # the robots' stand-in hardware and motion capture, in site a
+        image = "${DGVF_PLANT_IMAGE:-dgvf-plant:latest}" if plan.plant == "mujoco" else robot_image
+        out["plant"] = secured(dgvf(image, home, ["plant", *common, "--connect", plan.endpoint(home)]), "plant")
     monitor = dgvf("${DGVF_MONITOR_IMAGE:-dgvf-monitor:latest}", home,
                    ["monitor", *common, "--connect", plan.endpoint(home), "--until", f"{plan.duration:g}",
                     "--record", "/out/recording.rrd", "--summary", "/out/summary.json"])

@@ -4,6 +4,7 @@
                             no registry needed; its root filesystem is also cached as a tarball
     dgvf-robot:H            agents, the target, the barrier (deploy/Dockerfile, target robot)
     dgvf-monitor:H          the monitor: the same plus the Rerun SDK (target monitor)
+    dgvf-plant:H            `dgvf plant` with MuJoCo (target plant), built only for a run that needs it
     dgvf-zenohd:1.10.2-H    zenohd, the official router, on the base (deploy/zenohd.Dockerfile)
 
 H is a hash of what goes into the image, so a change of the code gives a new tag and an
@@ -31,9 +32,10 @@ from dgvf.runtime.containers import docker as dk
 from dgvf.runtime.containers.docker import DockerError
 
 ZENOHD_VERSION = "1.10.2"
-#: What goes into dgvf-robot and dgvf-monitor (the Dockerfile's build context, .dockerignore).
+#: What goes into dgvf-robot, dgvf-monitor and dgvf-plant (the Dockerfile's build context, .dockerignore).
 APP_INPUTS = ("deploy/Dockerfile", "deploy/requirements-robot.txt", "deploy/requirements-monitor.txt",
-              "pyproject.toml", "README.md", "dgvf", "agent", "target", "monitor", "plant")
+              "deploy/requirements-plant.txt", "pyproject.toml", "README.md", "dgvf", "agent", "target", "monitor",
+              "plant")
 
 
 @dataclass(frozen=True)
@@ -42,11 +44,12 @@ class Images:
     robot: str
     monitor: str
     router: str
+    plant: str | None = None   # only for a physics plant
 
     def env(self) -> dict[str, str]:
         """The variables deploy/docker-compose.yml (and every generated file) reads its images from."""
         return {"DGVF_ROBOT_IMAGE": self.robot, "DGVF_MONITOR_IMAGE": self.monitor,
-                "DGVF_ROUTER_IMAGE": self.router}
+                "DGVF_ROUTER_IMAGE": self.router, **({"DGVF_PLANT_IMAGE": self.plant} if self.plant else {})}
 
 
 def cache_dir() -> Path:
@@ -164,9 +167,9 @@ def _build(tag: str, dockerfile: Path, context: Path, base: str, target: str | N
              *(["--target", target] if target else []), "-t", tag, str(context)], log, f"building {tag}")
 
 
-def ensure_images(say: Callable[[str], None], base_image: str | None = None) -> Images:
-    """Every image a run needs, built if missing; each also tagged :latest. A zenohd that must
-    be built with cargo builds meanwhile (it needs no image)."""
+def ensure_images(say: Callable[[str], None], base_image: str | None = None, plant: bool = False) -> Images:
+    """Every image a run needs (``plant``: the physics plant's too), built if missing; each also
+    tagged :latest. A zenohd that must be built with cargo builds meanwhile (it needs no image)."""
     root = repo_root()
     cache = cache_dir()
     base = base_image or base_tag(root)
@@ -175,15 +178,16 @@ def ensure_images(say: Callable[[str], None], base_image: str | None = None) -> 
         binary = None if dk.image_exists(router) else pool.submit(ensure_zenohd, say)
         base = ensure_base(say, base_image)
         h = digest(root, APP_INPUTS, base)
-        robot, monitor = f"dgvf-robot:{h}", f"dgvf-monitor:{h}"
-        for tag, stage in ((robot, "robot"), (monitor, "monitor")):
-            if not dk.image_exists(tag):
+        robot, monitor, physics = f"dgvf-robot:{h}", f"dgvf-monitor:{h}", f"dgvf-plant:{h}" if plant else None
+        for tag, stage in ((robot, "robot"), (monitor, "monitor"), (physics, "plant")):
+            if tag is not None and not dk.image_exists(tag):
                 _build(tag, root / "deploy" / "Dockerfile", root, base, stage, cache / f"build-{stage}.log", say)
         if binary is not None:
             _router_image(router, binary.result(), base, root, cache, say)
-    images = Images(base, robot, monitor, router)
-    for tag in (robot, monitor, router):
-        dk.docker("tag", tag, tag.split(":")[0] + ":latest")
+    images = Images(base, robot, monitor, router, physics)
+    for tag in (robot, monitor, router, physics):
+        if tag is not None:
+            dk.docker("tag", tag, tag.split(":")[0] + ":latest")
     return images
 
 

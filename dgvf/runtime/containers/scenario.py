@@ -124,9 +124,6 @@ def prepare(source: str, overrides: list[str] = (), cache_dir: Path | None = Non
         whole = parse(text, name, base, list(overrides))
         schedule = container_faults(whole, name)
         scenario = whole if stripped is None else parse(stripped, name, base, list(overrides))
-        if scenario.spec.plant.kind == "external":
-            raise ScenarioError(name, "plant.kind", "containers run the internal plant only: `dgvf up` "
-                                "starts no `dgvf plant` (use `dgvf run --plant external`)")
     finally:
         if cache_dir is not None:
             if old is None:

@@ -52,9 +52,14 @@ class Options:
     write_compose: str | None = None
     build_only: bool = False
     secure: bool = False
+    plant: str | None = None   # internal, external or mujoco, as `dgvf run --plant`
 
     def all_overrides(self) -> list[str]:
         extra = [] if self.duration is None else [f"duration={float(self.duration)}"]
+        if self.plant == "mujoco":
+            extra += ["plant.kind=external", "plant.engine=mujoco"]
+        elif self.plant is not None:
+            extra.append(f"plant.kind={self.plant}")
         return [*self.overrides, *extra]
 
 
@@ -73,7 +78,7 @@ def plan_for(prepared: Prepared, opts: Options, cache: Path) -> cp.Plan:
                    target=s.spec.target is not None, duration=s.spec.duration,
                    sites=cp.split(s.count, opts.sites, opts.site_lists),
                    overrides=tuple(opts.all_overrides()), time_scale=opts.time_scale, mounts=tuple(mounts),
-                   secure=opts.secure)
+                   secure=opts.secure, plant=s.spec.plant.engine if s.spec.plant.kind == "external" else None)
 
 
 def write(plan: cp.Plan, prepared: Prepared, cache: Path, folder: Path, file_name: str, origin: str) -> Path:
@@ -148,7 +153,7 @@ def run(opts: Options) -> int:
         project = f"dgvf-{run_id}"
         dep = Deployment(project, plan)
         timeline = steps(prepared.schedule, dep, prepared.scenario.source)  # ScenarioError: before anything runs
-        images = im.ensure_images(say, opts.base_image)
+        images = im.ensure_images(say, opts.base_image, plant=plan.plant == "mujoco")
         s = prepared.scenario
         out = Path(opts.out) if opts.out else Path("out") / f"{s.name}-containers"
         work = out.with_name(f"{out.name}.partial-{run_id}")
@@ -206,6 +211,8 @@ def _flags(opts: Options) -> list[str]:
         flags += ["--time-scale", f"{opts.time_scale:g}"]
     if opts.secure:
         flags.append("--secure")
+    if opts.plant is not None:
+        flags += ["--plant", opts.plant]
     for o in opts.overrides:
         flags += ["--set", o]
     return flags

@@ -46,6 +46,10 @@ class Keys:
         return f"dgvf/{self.swarm}/events"
 
     @property
+    def plant_status(self) -> str:
+        return f"dgvf/{self.swarm}/plant/status"
+
+    @property
     def command(self) -> str:
         return f"dgvf/{self.swarm}/command"
 

@@ -3,6 +3,8 @@ element, with the size each may have on the wire."""
 
 from __future__ import annotations
 
+from typing import Literal
+
 import msgspec
 
 from dgvf.runtime import signing
@@ -148,6 +150,26 @@ class Sensed(msgspec.Struct, array_like=True, frozen=True):
     t_wall: float
     others: list[list[float]]
     own: list[float] = []
+
+
+class PlantStatus(msgspec.Struct, array_like=True, frozen=True):
+    """The plant's account of its world, on ``plant/status`` (twice a simulated second, and at
+    every new collision): how fast its world runs against the clock and what the robots' bodies
+    did, which no agent's telemetry can say."""
+
+    v: int
+    inc: int
+    seq: int
+    t_sim: float
+    t_wall: float
+    engine: Literal["kinematic", "mujoco"]
+    real_time_factor: float    # simulated s per wall s of the plant's world (0: not measured yet)
+    behind: int                # seconds (of the clock) the world ran slower than the run needs
+    missed: int                # plant ticks missed
+    closest: float             # m, the closest two robots came (true positions, every tick; -1: one robot)
+    closest_t: float           # s, when
+    collisions: list[list[int]] = []   # [i, j, contacts begun, physics steps in contact] per pair that touched
+    resets: int = 0            # times the physics diverged and MuJoCo reset the world to its start
 
 
 class Event(msgspec.Struct, array_like=True, frozen=True):

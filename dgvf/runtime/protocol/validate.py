@@ -26,6 +26,7 @@ from dgvf.runtime.protocol.messages import (
     Event,
     FleetConfig,
     Leader,
+    PlantStatus,
     Pose,
     Reconfigure,
     RobotPose,
@@ -45,6 +46,7 @@ _leader_decoder = msgspec.msgpack.Decoder(Leader)
 _robot_pose_decoder = msgspec.msgpack.Decoder(RobotPose)
 _command_decoder = msgspec.msgpack.Decoder(Command)
 _sensed_decoder = msgspec.msgpack.Decoder(Sensed)
+_plant_status_decoder = msgspec.msgpack.Decoder(PlantStatus)
 _reconfigure_decoder = msgspec.msgpack.Decoder(Reconfigure)
 _fleet_config_decoder = msgspec.msgpack.Decoder(FleetConfig)
 
@@ -160,6 +162,15 @@ class Validator:
             len(msg.others) <= MAX_SENSED and all(len(o) in (n + 1, 2 * n + 2) for o in msg.others)
             and len(msg.own) in (0, n + 2),
             msg.seq >= 0, (msg.t_sim, msg.t_wall, *msg.own, *(c for o in msg.others for c in o)))
+
+    def plant_status(self, payload: bytes, robots: int) -> PlantStatus | None:
+        msg = self._decode(_plant_status_decoder, payload, MAX_TELEMETRY_BYTES)
+        if msg is None:
+            return None
+        pairs_ok = all(len(c) == 4 and 0 <= c[0] < c[1] < robots for c in msg.collisions)
+        counts = [msg.seq, msg.behind, msg.missed, msg.resets, *(n for c in msg.collisions for n in c[2:])]
+        return self._checked(msg, True, pairs_ok, _counters(msg.inc, *counts),
+                             (msg.t_sim, msg.t_wall, msg.real_time_factor, msg.closest, msg.closest_t))
 
     def event(self, payload: bytes) -> Event | None:
         msg = self._decode(_event_decoder, payload, MAX_EVENT_BYTES)
