@@ -600,7 +600,8 @@ def test_robots_with_mass_in_containers(images, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     plant = summary["plant"]
     assert plant["engine"] == "mujoco" and plant["collisions"] >= 1 and plant["seconds_behind"] == 0, plant
-    assert "collisions (contacts between robots' bodies), per pair: 0-1:" in (out / "logs" / "plant.log").read_text()
+    assert plant["collisions_per_pair"] == {"0-1": plant["collisions"]}
+    assert "2 robots, poses at 100 Hz" in (out / "logs" / "plant.log").read_text()
     assert _left(_project(proc.stderr)) == [] and processes_with(env) == []
 
 
