@@ -49,8 +49,8 @@ class Status:
                 f"msgs {msgs['received']} recv, {msgs['dropped_by_faults']} dropped, "
                 f"latency p50 {lat['p50']} p99 {lat['p99']} ms")
         if obs.plant is not None:
-            text += (f"  plant {obs.plant.real_time_factor:.1f}x real time, "
-                     f"{sum(c[2] for c in obs.plant.collisions)} collisions")
+            collisions = sum(c[2] for c in obs.plant.collisions)
+            text += f"  plant {obs.plant.real_time_factor:.1f}x real time, {collisions} collisions"
         if self.tty:
             if self._live is None:
                 from rich.live import Live
@@ -214,16 +214,10 @@ class Monitor:
                 self.say(f"t = {self.until:g} s reached, but robots {', '.join(map(str, holding[:20]))} were "
                          "holding their last good state at the end: their loop guard refused the steps "
                          "(messages.guard_events; each agent's log says why)")
-            if state == "completed" and obs.plant is not None and obs.plant.resets:
+            if state == "completed" and (why := obs.plant_failed):
+                # robots in slow motion, or thrown back to their start: no number of this run is true
                 state = "failed"
-                self.say(f"t = {self.until:g} s reached, but the plant's physics diverged {obs.plant.resets} times "
-                         "and MuJoCo reset its world to the start (the plant's log says when)")
-            if state == "completed" and obs.plant is not None and obs.plant.behind:
-                # the robots moved in slow motion: nothing measured in this run is what real time gives
-                state = "failed"
-                self.say(f"t = {self.until:g} s reached, but the plant's world could not keep up with the clock "
-                         f"for {obs.plant.behind} s (it ran at {obs.plant.real_time_factor:.2f} times real time; "
-                         "the plant's log says when)")
+                self.say(f"t = {self.until:g} s reached, but {why}")
         elif not stopped:
             state = "failed"   # gave up: no telemetry by the end
         for smp in obs.ready(final=True):

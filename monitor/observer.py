@@ -88,6 +88,8 @@ class Observer:
         limits = derive(s)
         self.lead = 2 * self.period + limits.clock_skew * time_scale
         self.plant: protocol.PlantStatus | None = None   # the plant's latest account (external plant)
+        self.plant_gone: set[int] = set()                 # incarnations of the plant that were replaced
+        self.plant_before = {"pairs": {}, "behind": 0, "resets": 0, "contact_time": 0.0}   # what they told
         self.pose_admission = None
         if s.spec.target is not None:
             self.pose_admission = PoseAdmission(limits, limits.target_speed, s.spec.target.noise_std, self.lead,
@@ -119,33 +121,60 @@ class Observer:
             self.stats[msg.id] = msg
 
     def add_plant_status(self, payload: bytes) -> protocol.PlantStatus | None:
-        """The plant's account, if it is the newest (of its incarnation, or of a restarted plant)."""
+        """The plant's account, if it is the newest of its incarnation. A restarted plant (a new
+        incarnation) counts from zero: what the earlier ones told is kept in ``plant_before``."""
         msg = self.validator.plant_status(payload, self.s.count)
-        if msg is not None and (self.plant is None or msg.inc != self.plant.inc or msg.seq > self.plant.seq):
-            self.plant = msg
-            return msg
-        return None
+        if msg is None or msg.inc in self.plant_gone:
+            return None
+        if self.plant is not None and msg.inc != self.plant.inc:
+            self.plant_gone.add(self.plant.inc)
+            old, before = self.plant, self.plant_before
+            for i, j, n in old.collisions:
+                before["pairs"][f"{i}-{j}"] = before["pairs"].get(f"{i}-{j}", 0) + n
+            before["behind"] += old.behind
+            before["resets"] += old.resets
+            before["contact_time"] += old.contact_time
+        elif self.plant is not None and msg.seq <= self.plant.seq:
+            return None
+        self.plant = msg
+        return msg
 
     def plant_report(self) -> dict | None:
         """The summary's ``plant`` block (external plants): which engine moved the robots, how fast
         its world ran, and the collisions of the robots' bodies (mujoco; the kinematic stand-in has
-        no bodies: null)."""
+        no bodies: null), over every incarnation of the plant."""
         spec = self.s.spec.plant
         if spec.kind != "external":
             return None
-        msg = self.plant
+        msg, before = self.plant, self.plant_before
         if msg is None:
             return {"engine": spec.engine, "heard": False}
-        pairs = {f"{i}-{j}": n for i, j, n, _ in msg.collisions}
+        pairs = dict(before["pairs"])
+        for i, j, n in msg.collisions:
+            pairs[f"{i}-{j}"] = pairs.get(f"{i}-{j}", 0) + n
+        bodies = msg.engine != "kinematic"
         return {"engine": msg.engine, "heard": True, "t": round(msg.t_sim, 3),
-                "real_time_factor": round(msg.real_time_factor, 2), "seconds_behind": msg.behind,
+                "real_time_factor": round(msg.real_time_factor, 2), "seconds_behind": msg.behind + before["behind"],
                 "ticks_missed": msg.missed, "closest": None if msg.closest < 0 else round(msg.closest, 6),
-                "closest_at": round(msg.closest_t, 3),
-                "collisions": None if msg.engine == "kinematic" else sum(pairs.values()),
-                "collisions_per_pair": None if msg.engine == "kinematic" else pairs,
-                "contact_time": None if msg.engine == "kinematic" else
-                round(sum(c[3] for c in msg.collisions) / self.s.spec.plant.physics_rate_hz, 4),
-                "physics_resets": None if msg.engine == "kinematic" else msg.resets}
+                "closest_at": round(msg.closest_t, 3), "restarts": len(self.plant_gone),
+                "collisions": sum(pairs.values()) if bodies else None,
+                "collisions_per_pair": dict(sorted(pairs.items())) if bodies else None,
+                "contact_time": round(msg.contact_time + before["contact_time"], 4) if bodies else None,
+                "physics_resets": msg.resets + before["resets"] if bodies else None}
+
+    @property
+    def plant_failed(self) -> str | None:
+        """Why the plant's world makes the run's numbers untrue, if it does."""
+        report = self.plant_report()
+        if report is None or not report["heard"]:
+            return None
+        if report["physics_resets"]:
+            return (f"the plant's physics diverged {report['physics_resets']} times and MuJoCo reset its world "
+                    "to the start (the plant's log says when)")
+        if report["seconds_behind"]:
+            return (f"the plant's world could not keep up with the clock for {report['seconds_behind']} simulated s "
+                    f"(it ran at {report['real_time_factor']:g} times real time; the plant's log says when)")
+        return None
 
     def add_pose(self, payload: bytes) -> None:
         msg = self.validator.pose(payload, self.n)

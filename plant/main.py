@@ -15,8 +15,9 @@ latency a robot shows is the scenario's, not the plant's own polling period.
 `plant.engine` says what moves the robots: the kinematic stand-in (plant/robots.py) or MuJoCo
 (plant/physics.py: mass, motors, onboard controllers, contacts). Twice a simulated second, and at
 every new collision, the plant publishes its account on ``plant/status`` (protocol.PlantStatus)
-for the monitor's summary. On the wall clock it also judges itself: a second of the clock in
-which its world took longer than the run allows (time scale included) is a second behind, said
+for the monitor's summary (at once after a second behind or a reset of the world, too). On the
+wall clock it also judges itself, whichever the engine: a simulated second in which its world
+took longer than the run allows it in wall time (time scale included) is a second behind, said
 in its log and counted, and the monitor fails a run whose plant fell behind: robots that move in
 slow motion would make every number of the run a lie.
 """
@@ -60,7 +61,11 @@ class Plant:
         plant, safety = s.spec.plant, s.spec.safety
         self.s, self.clock, self.time_scale, self.log = s, clock, time_scale, say
         if plant.engine == "mujoco":
-            from .physics import PhysicsFleet  # only this plant imports mujoco
+            try:
+                from .physics import PhysicsFleet  # only this plant imports mujoco
+            except ImportError as e:
+                raise SystemExit(f"plant: plant.engine = \"mujoco\" needs MuJoCo and numba ({e}): install the "
+                                 "physics extra, pip install -e '.[physics]'") from None
 
             PhysicsFleet.quiet(say)
             self.fleet = PhysicsFleet(s)
@@ -82,7 +87,7 @@ class Plant:
         self.simulated = 0.0
         self.window_start: int | None = None
         self.behind = 0          # seconds of the clock in which the world could not keep up
-        self.collided = 0        # collisions the last status message told
+        self.told = (0, 0, 0)    # collisions, seconds behind and resets the last status message told
 
     def attach(self, net) -> None:
         # not express: every robot's pose goes out at once, and batched they fit in one or two
@@ -140,16 +145,16 @@ class Plant:
             for i in range(self.s.count):
                 msg = protocol.Sensed(protocol.VERSION, i, k, t, now, fleet.sensed(i, poses), fleet.own(i, poses))
                 self.sensed_pubs[i].put(protocol.encode(msg))
-        collided = sum(fleet.collisions.values())
-        if t >= self.status_at or collided > self.collided:
-            self.collided = collided
+        told = (sum(fleet.collisions.values()), self.behind, fleet.resets)
+        if t >= self.status_at or told != self.told:   # news at once: the end of a run may come next
+            self.told = told
             self.status_at = max(self.status_at, math.floor(2 * t) / 2 + 0.5)
             self.status_pub.put(protocol.encode(self.status(t)))
         self.grid.k += 1
 
     def _keep_up(self, k: int) -> None:
-        """Whether the world kept up with the clock over the last second of it (wall clock only:
-        on a virtual clock, dgvf.runtime.lockstep, time is what the driver says)."""
+        """Whether the world kept up with the clock over the last simulated second (wall clock
+        only: on a virtual clock, dgvf.runtime.lockstep, time is what the driver says)."""
         if self.window_start is None:
             self.window_start = k
         ticks = k - self.window_start
@@ -178,8 +183,8 @@ class Plant:
         return protocol.PlantStatus(
             protocol.VERSION, self.inc, self.seq, t, self.clock.now(), self.s.spec.plant.engine,
             self.real_time_factor, self.behind, self.missed, -1.0 if math.isinf(closest) else closest, when,
-            [[i, j, n, fleet.contact_steps.get((i, j), 0)] for (i, j), n in sorted(fleet.collisions.items())],
-            fleet.resets)
+            [[i, j, n] for (i, j), n in sorted(fleet.collisions.items())],
+            sum(fleet.contact_steps.values()) / self.s.spec.plant.physics_rate_hz, fleet.resets)
 
     def report(self, reason: str) -> None:
         robots, ages = self.fleet.robots, self.ages

@@ -14,15 +14,13 @@ limits, the watchdog: plant/robots.Robot), taken at every onboard controller tic
 read from the physics state, and every contact between two robots' bodies is a collision,
 counted per pair (a pair's collision begins when they touch and ends when they part).
 
-The world steps at ``plant.physics_rate_hz`` (500 Hz by default) to the plant's clock; the wall
-time the physics and onboard controllers take is kept, so the plant can say how much faster than
-real time its world runs (``real_time_factor``). Only this module imports mujoco.
+The world steps at ``plant.physics_rate_hz`` (500 Hz by default) to the plant's clock (the plant
+times it: plant/main.py). Only this module and plant/onboard.py import mujoco and numba.
 """
 
 from __future__ import annotations
 
 import math
-import time
 import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
@@ -67,8 +65,9 @@ def world_xml(s, poses: list[tuple[list[float], float]]) -> str:
         'integrator="Euler" solver="CG"/><worldbody/><actuator/></mujoco>')
     body, actuators = world.find("worldbody"), world.find("actuator")
     if ground:
+        # no friction of its own: a contact takes the larger of its geoms' (the wheels' plant.ground.friction)
         ET.SubElement(body, "geom", name="floor", type="plane", size="0 0 1", contype="0", conaffinity="1",
-                      condim="1")
+                      condim="1", friction="0 0 0")
     for i, (x, theta) in enumerate(poses):
         values = _ground_values(plant.ground, i, x, theta) if ground else _quadrotor_values(plant.quadrotor, i, x)
         robot = ET.fromstring(template.substitute(values))
@@ -125,8 +124,9 @@ class PhysicsFleet(Fleet):
         else:
             q = plant.quadrotor
             self.every = max(1, round(plant.physics_rate_hz / q.attitude_rate_hz))
-            self.velocity_every = max(1, round(plant.physics_rate_hz / q.velocity_rate_hz))
-            self.flight = QuadrotorCascade(count, q, self.velocity_every * self.h,
+            # the velocity loop every so many attitude ticks (its rate rounded to a whole number of them)
+            self.velocity_ticks = max(1, round(plant.physics_rate_hz / q.velocity_rate_hz / self.every))
+            self.flight = QuadrotorCascade(count, q, self.velocity_ticks * self.every * self.h,
                                            _yaw(d.qpos[self.quat_idx]))
             d.act[:] = d.ctrl[:] = q.mass * 9.81 / 4   # the rotors already at hover thrust
             self.drag = q.drag
@@ -140,8 +140,6 @@ class PhysicsFleet(Fleet):
         self.changes = np.zeros(count)   # when each robot's command in force may change
         self._control(0.0, False)        # load the compiled loops now, not in the first step
         any_near(d.xpos[self.bodies], self.reach)
-        self.wall = 0.0        # s of wall time in the physics and the onboard controllers
-        self.simulated = 0.0   # s of simulated time they covered
         self.velocities = np.zeros((count, s.n + 1))
         self.resets = 0        # times MuJoCo found the world diverging (DIVERGED) and reset it
 
@@ -154,17 +152,17 @@ class PhysicsFleet(Fleet):
 
     def step(self, t: float, dt: float) -> None:
         """Run the world from t to t + dt (the physics step nearest to it)."""
-        began = time.perf_counter()
         if self.start is None:
             self.start = t
         target = round((t + dt - self.start) / self.h)
-        first = True
         m, d = self.model, self.data
         self.changes = np.array([r.next_change() for r in self.robots])   # the plant queued new commands
         while self.k < target:
             if self.k % self.every == 0:
-                self._control(self.start + self.k * self.h, first)
-                first = False
+                tick = self.start + self.k * self.h
+                # a command due before the step's start came late, unless the controller's own
+                # period (a tick later than the start) is what makes it wait
+                self._control(tick, first=tick <= t + 1e-9)
             mujoco.mj_step(m, d)
             self.k += 1
             self._contacts()
@@ -173,13 +171,6 @@ class PhysicsFleet(Fleet):
                 self.resets += d.warning[kind].number
                 d.warning[kind].number = 0
         self._sync()
-        self.wall += time.perf_counter() - began
-        self.simulated += dt
-
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated seconds per wall second of the physics and onboard controllers (0: not yet run)."""
-        return self.simulated / self.wall if self.wall > 0 else 0.0
 
     def _control(self, t: float, first: bool) -> None:
         """One tick of every robot's onboard controller: the commands in force now, then the motors."""
@@ -196,8 +187,7 @@ class PhysicsFleet(Fleet):
             d.ctrl[:] = self.wheels.torques(setpoint, d.qvel[self.wheel_idx]).ravel()
             return
         v = d.qvel[self.lin_idx]
-        # the velocity loop every so many attitude ticks (its rate rounded to a whole number of them)
-        if (self.k // self.every) % max(1, self.velocity_every // self.every) == 0:
+        if (self.k // self.every) % self.velocity_ticks == 0:
             self.flight.velocity(setpoint, v)
         d.ctrl[:] = self.flight.thrusts(d.qpos[self.quat_idx], d.qvel[self.ang_idx]).ravel()
         d.xfrc_applied[self.bodies, :3] = -self.drag * v

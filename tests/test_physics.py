@@ -83,6 +83,19 @@ def test_a_ground_robot_drives_its_twist_and_a_quadrotor_flies_its_velocity():
     assert (moved[:, 0] > 2.5).all() and (np.abs(moved[:, 1]) < 0.05).all()
 
 
+def test_wheels_on_a_slippery_floor_spin_faster_than_the_robot_drives():
+    """plant.ground.friction is the wheels' grip: at 0.02 a hard start spins the wheels (the motors
+    saturate against the robot's inertia) where at 1.0 the robot keeps up with them."""
+    slip = []
+    for mu in (1.0, 0.02):
+        fleet = PhysicsFleet(load("safety-head-on", ["plant.engine=mujoco", f"plant.ground.friction={mu}"]))
+        drive(fleet, lambda t: (0.3, 0.0), 0.3)
+        g = fleet.s.spec.plant.ground
+        rim = np.abs(fleet.data.qvel[fleet.wheel_idx[0]]).mean() * g.wheel_radius
+        slip.append(rim - math.hypot(*fleet.velocities[0, :2]))
+    assert slip[0] < 0.01 < slip[1], slip
+
+
 def test_a_physics_plant_is_refused_where_it_has_no_robot_model():
     with pytest.raises(ScenarioError, match=r"plant\.engine.*ground robots for 2D unicycles"):
         load("table1-case1", MUJOCO)           # 2D single integrators
@@ -92,6 +105,13 @@ def test_a_physics_plant_is_refused_where_it_has_no_robot_model():
         load("safety-head-on", ["plant.engine=mujoco", "plant.ground.controller_rate_hz=1000"])
     with pytest.raises(ScenarioError, match=r"plant\.quadrotor\.mass"):
         load("paper-enclosing", [*MUJOCO, "plant.quadrotor.mass=0"])
+    with pytest.raises(ScenarioError, match=r"plant\.quadrotor\.velocity_rate_hz.*above"):
+        load("paper-enclosing", [*MUJOCO, "plant.quadrotor.velocity_rate_hz=400",
+                                 "plant.quadrotor.attitude_rate_hz=200"])
+    with pytest.raises(ScenarioError, match=r"plant\.ground\.wheel_track.*stick out"):
+        load("safety-head-on", ["plant.engine=mujoco", "plant.ground.wheel_track=0.07"])
+    load("safety-head-on", ["plant.engine=mujoco", "plant.physics_rate_hz=250",
+                            "plant.ground.controller_rate_hz=250"])   # the quadrotor's rates are not asked
 
 
 # --- fleets in lock step ----------------------------------------------------------------------
@@ -181,7 +201,8 @@ def test_dgvf_run_with_a_physics_plant_counts_collisions_and_fails_when_the_worl
         plant = summary["plant"]
         assert plant["engine"] == "mujoco" and plant["collisions"] >= 1 and plant["seconds_behind"] == 0
 
-        proc, summary = dgvf_run(["safety-head-on", "--plant", "mujoco", "--duration", "8", "--time-scale", "10",
+        # 20 s at time scale 10: 2 s of wall time, in which the world covers a few simulated seconds
+        proc, summary = dgvf_run(["safety-head-on", "--plant", "mujoco", "--duration", "20", "--time-scale", "10",
                                   "--set", "plant.physics_rate_hz=10000"], tmp_path / "slow", env, 120)
         assert summary["status"] == "failed" and summary["plant"]["seconds_behind"] >= 1, summary.get("plant")
         assert proc.returncode != 0

@@ -229,12 +229,14 @@ def test_no_payload_makes_a_decoder_raise(name):
 
 
 def test_the_plants_status_round_trips_and_a_pair_or_an_engine_that_is_not_one_is_refused():
-    msg = p.PlantStatus(p.VERSION, 7, 1, 2.0, 1.7e9, "mujoco", 12.5, 0, 0, 0.1, 1.0, [[0, 2, 1, 30]], 0)
+    msg = p.PlantStatus(p.VERSION, 7, 1, 2.0, 1.7e9, "mujoco", 12.5, 0, 0, 0.1, 1.0, [[0, 2, 1]], 0.06, 0)
     v = p.Validator()
     assert v.plant_status(p.encode(msg), 3) == msg
-    assert v.plant_status(p.encode(msgspec.structs.replace(msg, collisions=[[2, 0, 1, 30]])), 3) is None
+    assert v.plant_status(p.encode(msgspec.structs.replace(msg, collisions=[[2, 0, 1]])), 3) is None
     assert v.last == "wrong length"
     assert v.plant_status(p.encode(msgspec.structs.replace(msg, engine="bullet")), 3) is None
     assert v.last == "malformed"
     assert v.plant_status(p.encode(msgspec.structs.replace(msg, behind=-1)), 3) is None
     assert v.last == "bad counter"
+    assert v.plant_status(p.encode(msgspec.structs.replace(msg, contact_time=math.inf)), 3) is None
+    assert v.last == "not finite"

@@ -82,3 +82,17 @@ def fleet_of_processes(s) -> None:
               f"most {MAX_PROCESSES} robots, one process each (`dgvf sim` runs larger ones)",
               file=sys.stderr)
         raise SystemExit(2)
+
+
+def physics_installed(s) -> None:
+    """Refuse, before anything starts, a physics plant on a machine without MuJoCo and numba."""
+    import importlib.util
+
+    if s.spec.plant.kind == "external" and s.spec.plant.engine == "mujoco":
+        missing = [m for m in ("mujoco", "numba") if importlib.util.find_spec(m) is None]
+        if missing:
+            import sys
+
+            print(f"error: {s.name}: plant.engine = \"mujoco\" needs {' and '.join(missing)}, not installed "
+                  "here: install the physics extra, pip install -e '.[physics]'", file=sys.stderr)
+            raise SystemExit(2)

@@ -34,7 +34,7 @@ from pathlib import Path
 
 from dgvf.core.scenario import load
 from dgvf.runtime import protocol, signing
-from dgvf.runtime.argtypes import fleet_of_processes
+from dgvf.runtime.argtypes import fleet_of_processes, physics_installed
 from dgvf.runtime.net import Stop, free_port, open_session
 from dgvf.runtime.outcome import EXIT_FAILED, EXIT_INTERRUPTED, LiveStatus, finish, say
 from dgvf.runtime.schedule import windows
@@ -124,6 +124,7 @@ class Launcher:
         o = self.options
         self.s = s = load(self.scenario, self.overrides)  # validated (and expressions cached) first
         fleet_of_processes(s)
+        physics_installed(s)
         self.windows = windows(s.spec.faults)
         if o.router is not None and any(w.kind == "router_restart" for w in self.windows):
             raise SystemExit("error: the scenario restarts the router (faults.schedule), which needs "

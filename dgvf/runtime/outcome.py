@@ -43,6 +43,14 @@ def report(data: dict) -> list[str]:
     if a:
         lines.append(f"  agents: {a.get('reporting')} of {data['robots']} reporting at the end, "
                      f"{a.get('restarts')} restarts" + (f", holding: {a['holding']}" if a.get("holding") else ""))
+    plant = data.get("plant")
+    if plant and plant.get("heard"):
+        closest = plant["closest"]
+        lines.append(f"  plant ({plant['engine']}): its world at {plant['real_time_factor']:g} times real time, "
+                     f"{plant['seconds_behind']} s behind the clock; closest pair "
+                     + ("n/a" if closest is None else f"{closest:.3f} m at t = {plant['closest_at']:g} s")
+                     + ("" if plant["collisions"] is None else
+                        f"; {plant['collisions']} collisions ({plant['contact_time']:g} s touching)"))
     for rc in data.get("reconfigurations", []):
         back = rc.get("back_within_tolerance_at")
         lines.append(f"  reconfiguration {rc['seq']} ({rc['what']}): applied at {rc['applied_at']} s, within "

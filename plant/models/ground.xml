@@ -1,8 +1,8 @@
 <!-- A differential-drive ground robot, as plant/physics.py puts one into its world for each robot
      of a unicycle scenario: every $$-field is filled from the scenario's [plant.ground] (the robot's
      index $i, its start pose $x $y and heading quaternion $qw $qz). The body frame sits on the
-     wheel axle, x forward. The wheels are spheres (the same rolling contact as a tyre, one contact
-     point with the floor), the casters frictionless balls. Only the bodies collide with other
+     wheel axle, x forward. The wheels are thin ellipsoids (a tyre 8 mm wide: one contact point with
+     the floor, as cheap as a sphere's), the casters frictionless balls. Only the bodies collide with other
      robots (contype 2); wheels and casters touch only the floor (contype 1). -->
 <mujoco model="ground-robot">
   <worldbody>
@@ -16,12 +16,12 @@
             contype="1" conaffinity="0" condim="1"/>
       <body name="wheel_left$i" pos="0 $half_track 0">
         <joint name="wheel_left$i" type="hinge" axis="0 1 0" armature="$armature"/>
-        <geom type="sphere" size="$wheel_radius" mass="$wheel_mass" contype="1" conaffinity="0" condim="3"
+        <geom type="ellipsoid" size="$wheel_radius 0.004 $wheel_radius" mass="$wheel_mass" contype="1" conaffinity="0" condim="3"
               friction="$friction 0.005 0.0001" rgba="0.1 0.1 0.1 1"/>
       </body>
       <body name="wheel_right$i" pos="0 -$half_track 0">
         <joint name="wheel_right$i" type="hinge" axis="0 1 0" armature="$armature"/>
-        <geom type="sphere" size="$wheel_radius" mass="$wheel_mass" contype="1" conaffinity="0" condim="3"
+        <geom type="ellipsoid" size="$wheel_radius 0.004 $wheel_radius" mass="$wheel_mass" contype="1" conaffinity="0" condim="3"
               friction="$friction 0.005 0.0001" rgba="0.1 0.1 0.1 1"/>
       </body>
     </body>

@@ -143,6 +143,10 @@ def check_limits(spec: sc.ScenarioSpec, source: str) -> None:
             fail(source, "limits.workspace", "each lower corner coordinate must be below the upper one")
 
 
+#: m, half the width of a ground robot's wheel (plant/models/ground.xml)
+WHEEL_HALF_WIDTH = 0.004
+
+
 def check_plant(spec: sc.ScenarioSpec, source: str) -> None:
     """A physics plant has a robot model for each kind of robot it is asked to move."""
     plant = spec.plant
@@ -156,10 +160,16 @@ def check_plant(spec: sc.ScenarioSpec, source: str) -> None:
         if robot is not None and wanted[robot.model] != spec.dimension:
             fail(source, "plant.engine", f"{key}.model = {robot.model!r} in {spec.dimension}D has no physics "
                  "model: mujoco has ground robots for 2D unicycles and quadrotors for 3D single integrators")
-    rate = plant.physics_rate_hz
-    for key, value in [("ground.controller_rate_hz", plant.ground.controller_rate_hz),
-                       ("quadrotor.velocity_rate_hz", plant.quadrotor.velocity_rate_hz),
-                       ("quadrotor.attitude_rate_hz", plant.quadrotor.attitude_rate_hz)]:
+    rate, g, q = plant.physics_rate_hz, plant.ground, plant.quadrotor
+    loops = [("ground.controller_rate_hz", g.controller_rate_hz)] if spec.dimension == 2 else \
+        [("quadrotor.attitude_rate_hz", q.attitude_rate_hz), ("quadrotor.velocity_rate_hz", q.velocity_rate_hz)]
+    for key, value in loops:
         if value > rate + 1e-9:
             fail(source, f"plant.{key}", f"{value:g} Hz is above plant.physics_rate_hz = {rate:g} Hz: "
                  "an onboard loop runs at most once a physics step")
+    if spec.dimension == 3 and q.velocity_rate_hz > q.attitude_rate_hz + 1e-9:
+        fail(source, "plant.quadrotor.velocity_rate_hz", f"{q.velocity_rate_hz:g} Hz is above "
+             f"plant.quadrotor.attitude_rate_hz = {q.attitude_rate_hz:g} Hz: the velocity loop sets the attitude's")
+    if spec.dimension == 2 and g.wheel_track / 2 + WHEEL_HALF_WIDTH > g.radius:
+        fail(source, "plant.ground.wheel_track", f"wheels {g.wheel_track:g} m apart stick out of a body of radius "
+             f"{g.radius:g} m, and only the body collides with other robots")

@@ -154,8 +154,8 @@ class Sensed(msgspec.Struct, array_like=True, frozen=True):
 
 class PlantStatus(msgspec.Struct, array_like=True, frozen=True):
     """The plant's account of its world, on ``plant/status`` (twice a simulated second, and at
-    every new collision): how fast its world runs against the clock and what the robots' bodies
-    did, which no agent's telemetry can say."""
+    once after a new collision, a second behind or a reset of the world): how fast its world runs
+    against the clock and what the robots' bodies did, which no agent's telemetry can say."""
 
     v: int
     inc: int
@@ -164,11 +164,12 @@ class PlantStatus(msgspec.Struct, array_like=True, frozen=True):
     t_wall: float
     engine: Literal["kinematic", "mujoco"]
     real_time_factor: float    # simulated s per wall s of the plant's world (0: not measured yet)
-    behind: int                # seconds (of the clock) the world ran slower than the run needs
+    behind: int                # simulated seconds in which the world ran slower than the clock
     missed: int                # plant ticks missed
     closest: float             # m, the closest two robots came (true positions, every tick; -1: one robot)
     closest_t: float           # s, when
-    collisions: list[list[int]] = []   # [i, j, contacts begun, physics steps in contact] per pair that touched
+    collisions: list[list[int]] = []   # [i, j, contacts begun] per pair that touched
+    contact_time: float = 0.0  # s, simulated: how long robots touched, all pairs
     resets: int = 0            # times the physics diverged and MuJoCo reset the world to its start
 
 

@@ -167,10 +167,11 @@ class Validator:
         msg = self._decode(_plant_status_decoder, payload, MAX_TELEMETRY_BYTES)
         if msg is None:
             return None
-        pairs_ok = all(len(c) == 4 and 0 <= c[0] < c[1] < robots for c in msg.collisions)
-        counts = [msg.seq, msg.behind, msg.missed, msg.resets, *(n for c in msg.collisions for n in c[2:])]
-        return self._checked(msg, True, pairs_ok, _counters(msg.inc, *counts),
-                             (msg.t_sim, msg.t_wall, msg.real_time_factor, msg.closest, msg.closest_t))
+        pairs_ok = all(len(c) == 3 and 0 <= c[0] < c[1] < robots for c in msg.collisions)
+        counts = [msg.seq, msg.behind, msg.missed, msg.resets, *(c[2] for c in msg.collisions)]
+        return self._checked(msg, True, pairs_ok, _counters(msg.inc, *counts) and msg.contact_time >= 0,
+                             (msg.t_sim, msg.t_wall, msg.real_time_factor, msg.closest, msg.closest_t,
+                              msg.contact_time))
 
     def event(self, payload: bytes) -> Event | None:
         msg = self._decode(_event_decoder, payload, MAX_EVENT_BYTES)
