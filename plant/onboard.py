@@ -1,6 +1,6 @@
 """The controllers a real robot carries onboard, as the physics plant (plant/physics.py) runs them:
-numpy (or compiled loops) over the whole fleet, each at its own rate. Parameters are the scenario's [plant.ground]
-and [plant.quadrotor] (dgvf.core.scenario.schema)."""
+compiled loops (numba) over the whole fleet, each at its own rate. Parameters are the scenario's
+[plant.ground] and [plant.quadrotor] (dgvf.core.scenario.schema)."""
 
 from __future__ import annotations
 
