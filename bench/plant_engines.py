@@ -2,7 +2,8 @@
 (dgvf.runtime.lockstep: the real agent, plant, target and monitor loops on one virtual clock, so
 each row is one deterministic run), once with each `plant.engine`.
 
-    python bench/plant_engines.py [--cases circle noisy head-on head-on-unfiltered quadrotors]
+    python bench/plant_engines.py [--cases circle noisy head-on head-on-unfiltered quadrotors
+                                   quadrotors-unfiltered]
 
 Per case and engine: the summary's status, converged_at, final path and coordination errors,
 the second half's largest path error, the closest two robots came (true positions, every plant
@@ -32,6 +33,9 @@ CASES = {
     "head-on": ("safety-head-on", ["duration=20"]),
     "head-on-unfiltered": ("safety-head-on", ["duration=20", "safety.distance=0"]),
     "quadrotors": ("paper-enclosing", [*QUADROTOR_ENCLOSING, "duration=60"]),
+    # the same fleet without the filter and the speed limit: its transient from random starts
+    "quadrotors-unfiltered": ("paper-enclosing", [*(o for o in QUADROTOR_ENCLOSING if not o.startswith(
+        ("safety.", "robot.v_max"))), "duration=30"]),
 }
 
 

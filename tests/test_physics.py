@@ -159,8 +159,8 @@ def test_quadrotors_enclose_the_target_with_the_filter_and_no_contact():
     """paper-enclosing at a quadrotor's scale (QUADROTOR_ENCLOSING): the ten quadrotors converge
     to the lag their velocity loop leaves. A velocity setpoint that turns at |a| is followed
     |a| / k_v behind (k_v = plant.quadrotor.velocity_gain = 3 /s), and the field, of gain k = 1 /s,
-    holds the path error at about that lag over k: 0.10-0.12 m/s of velocity error in the second
-    half, 0.105 m of path error measured (docs/real-robots.md). Coordination is unaffected."""
+    holds the path error at about that lag over k: at most 0.113 m in the second half of 60 s
+    (bench/plant_engines.py, docs/real-robots.md). Coordination is unaffected."""
     fleet = Lockstep("paper-enclosing", [*MUJOCO, *QUADROTOR_ENCLOSING, "duration=30"])
     summary = fleet.run()
     assert summary["status"] == "completed" and summary["safety"]["stopped_at_the_end"] == []

@@ -96,3 +96,10 @@ def physics_installed(s) -> None:
             print(f"error: {s.name}: plant.engine = \"mujoco\" needs {' and '.join(missing)}, not installed "
                   "here: install the physics extra, pip install -e '.[physics]'", file=sys.stderr)
             raise SystemExit(2)
+
+
+def plant_overrides(plant: str | None) -> list[str]:
+    """`--plant internal|external|mujoco` (dgvf run, dgvf up) as scenario overrides."""
+    if plant == "mujoco":
+        return ["plant.kind=external", "plant.engine=mujoco"]
+    return [] if plant is None else [f"plant.kind={plant}"]

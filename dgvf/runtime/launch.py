@@ -34,7 +34,7 @@ from pathlib import Path
 
 from dgvf.core.scenario import load
 from dgvf.runtime import protocol, signing
-from dgvf.runtime.argtypes import fleet_of_processes, physics_installed
+from dgvf.runtime.argtypes import fleet_of_processes, physics_installed, plant_overrides
 from dgvf.runtime.net import Stop, free_port, open_session
 from dgvf.runtime.outcome import EXIT_FAILED, EXIT_INTERRUPTED, LiveStatus, finish, say
 from dgvf.runtime.schedule import windows
@@ -99,10 +99,7 @@ class Launcher:
     def __init__(self, scenario: str, overrides: list[str], options: RunOptions):
         self.scenario, self.options = scenario, options
         self.overrides = list(overrides) + fault_overrides(options.delay_ms, options.jitter_ms, options.loss_pct)
-        if options.plant == "mujoco":
-            self.overrides += ["plant.kind=external", "plant.engine=mujoco"]
-        elif options.plant is not None:
-            self.overrides.append(f"plant.kind={options.plant}")
+        self.overrides += plant_overrides(options.plant)
         if options.duration is not None:
             self.overrides.append(f"duration={float(options.duration)}")
         self.epoch: float | None = None

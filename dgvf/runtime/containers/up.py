@@ -22,7 +22,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dgvf.runtime.argtypes import fleet_of_processes
+from dgvf.runtime.argtypes import fleet_of_processes, plant_overrides
 from dgvf.runtime.containers import compose as cp
 from dgvf.runtime.containers import docker as dk
 from dgvf.runtime.containers import images as im
@@ -56,11 +56,7 @@ class Options:
 
     def all_overrides(self) -> list[str]:
         extra = [] if self.duration is None else [f"duration={float(self.duration)}"]
-        if self.plant == "mujoco":
-            extra += ["plant.kind=external", "plant.engine=mujoco"]
-        elif self.plant is not None:
-            extra.append(f"plant.kind={self.plant}")
-        return [*self.overrides, *extra]
+        return [*self.overrides, *extra, *plant_overrides(self.plant)]
 
 
 def plan_for(prepared: Prepared, opts: Options, cache: Path) -> cp.Plan:
