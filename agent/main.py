@@ -8,7 +8,8 @@ integrated over (still reporting the last telemetry tick among them). At each ti
 1. receives: takes what arrived from each neighbour (and the target, if it tracks it), checks
    each message's form (dgvf.runtime.protocol) and values (dgvf.runtime.admission), passes the
    admitted ones through the link's injected faults and applies those that are due;
-2. publishes its own w at the tick's time, and telemetry for the monitor at a lower rate;
+2. publishes its own w at the tick's time, and telemetry for the monitor at a lower rate (in a
+   recorded run also which messages each tick took, agent/inputs.py);
 3. integrates its plant and virtual coordinates to the next tick with the field, each
    neighbour's value predicted to the present and silent neighbours left out; a step that fails
    or leaves the bounds is refused and the robot holds its last good state (agent/loop.py).
@@ -44,6 +45,7 @@ from dgvf.runtime.reconfig import Reconfigurations, fleet_config
 from dgvf.runtime.schedule import LinkSchedule, target_cuts, windows
 from dgvf.runtime.transport import ZenohTransport
 
+from .inputs import InputLog
 from .loop import ClosedLoop
 from .neighbours import Link, NeighbourTable
 from .resume import StateFile
@@ -71,13 +73,15 @@ def log(i: int, text: str) -> None:
 
 class Agent:
     def __init__(self, s: Scenario, i: int, time_scale: float, external_faults: bool = False,
-                 state_file: str | None = None, loader=None, clock=WALL, say=None):
+                 state_file: str | None = None, loader=None, clock=WALL, say=None, log_inputs: bool = False):
         net = s.spec.network
         self.s, self.i, self.n = s, i, s.n
         self.clock = clock                        # dgvf.runtime.clock: the wall, or a test's
         self.log = say or (lambda text: log(i, text))
         self.keys = protocol.Keys(s.name)
         self.inc = protocol.new_incarnation()
+        # a recorded run: which messages each tick took, for a replay (agent/inputs.py)
+        self.input_log = InputLog(i, self.inc) if log_inputs else None
         self.seq = 0
         self.period = 1.0 / net.rate_hz           # simulated seconds per tick
         self.period_wall = self.period / time_scale
@@ -178,6 +182,20 @@ class Agent:
             self.subscribed.append(self.robot.io.pose_key)
         self.command_sub = net.ring(keys.command, COMMAND_RING)
         self.subscribed.append(keys.command)
+        log = self.input_log
+        if log is not None:
+            self.pub_inputs = net.publisher(keys.inputs(self.i))
+            self.subs = [(link, log.wrap(sub, link.sender)) for link, sub in self.subs]
+
+            def wrap(ring, source):
+                return None if ring is None else log.wrap(ring, source)
+
+            self.target_sub = wrap(self.target_sub, protocol.INPUT_TARGET)
+            self.leader_sub = wrap(self.leader_sub, protocol.INPUT_LEADER)
+            self.command_sub = wrap(self.command_sub, protocol.INPUT_COMMAND)
+            if self.robot is not None:
+                self.robot.pose_sub = wrap(self.robot.pose_sub, protocol.INPUT_ROBOT_POSE)
+                self.robot.sensed_sub = wrap(self.robot.sensed_sub, protocol.INPUT_SENSED)
         self.token = net.token(keys.alive("agent", self.i))
 
     def receive(self, now: float, t: float) -> None:
@@ -291,23 +309,26 @@ class Agent:
 
     # --- outputs ----------------------------------------------------------------------------------
 
-    def coord_payload(self, t: float) -> bytes:
+    # Every message of a tick is stamped with the wall time the tick woke at (``now``): one read
+    # of the clock per tick, so that a replay on the recorded times sends the same bytes.
+
+    def coord_payload(self, t: float, now: float) -> bytes:
         n, y, P = self.n, self.loop.y, protocol
-        msg = P.Coord(P.VERSION, self.i, self.inc, self.seq, t, self.clock.now(), list(y[n + 1:]))
+        msg = P.Coord(P.VERSION, self.i, self.inc, self.seq, t, now, list(y[n + 1:]))
         self.seq += 1
         return P.encode(msg)
 
-    def state_payload(self, k: int, t: float) -> bytes:
+    def state_payload(self, k: int, t: float, now: float) -> bytes:
         n, y, P = self.n, self.loop.y, protocol
         F = self.loop.rates(t)
         stopped = self.robot is not None and self.robot.stopped
-        return P.encode(P.State(P.VERSION, self.i, self.inc, k, t, self.clock.now(), list(y[:n]), y[n],
+        return P.encode(P.State(P.VERSION, self.i, self.inc, k, t, now, list(y[:n]), y[n],
                                 list(y[n + 1:]), list(F[n + 1:]), self.table.active, self.substeps,
                                 self.loop.holding, stopped, self.reconfig.seq))
 
-    def stats_payload(self, t: float) -> bytes:
+    def stats_payload(self, t: float, now: float) -> bytes:
         P, r = protocol, self.robot
-        return P.encode(P.Stats(P.VERSION, self.i, self.inc, t, self.clock.now(), self.ticks, self.late,
+        return P.encode(P.Stats(P.VERSION, self.i, self.inc, t, now, self.ticks, self.late,
                                 self.skipped, self.sent, self.loop.guard_events, r.filtered if r else 0,
                                 r.sidesteps if r else 0, dict(self.rejected),
                                 [link.stats() for link in self.links]))
@@ -359,12 +380,12 @@ class Agent:
             robot is None or robot.pose is not None)
         if ready:
             if robot is None and self.t_state < t - 1e-12:     # ticks were skipped
-                skipped_state = self.catch_up(k, t)
+                skipped_state = self.catch_up(k, t, now)
             if self.trigger is None or self.trigger.due(t, self.loop.y[self.n + 1:], self.table.speeds):
-                coord = self.coord_payload(t)
+                coord = self.coord_payload(t, now)
                 self.sent += 1
             if k % self.telemetry_every == 0:
-                state = self.state_payload(k, t)
+                state = self.state_payload(k, t, now)
         elif self.trigger is not None:  # silent meanwhile: the receivers' last sample has lapsed
             self.trigger.reset()
         start = self.loop.y
@@ -377,15 +398,15 @@ class Agent:
         command = None
         if robot is not None:  # a command every tick: the loop's motion over this tick, or a stop
             u = robot.command(self.loop, t, ready, start)
-            command = robot.io.encode_command(t, u)
+            command = robot.io.encode_command(t, u, now)
         if k % self.stats_every == 0:
-            stats = self.stats_payload(t)
+            stats = self.stats_payload(t, now)
         self.t_state = t + self.period        # a robot waiting to start stays where it is
         if self.state_file is not None:
             self.state_file.write(self.epoch, self.t_state, self.loop.y)
         return Outbox(coord, state, skipped_state, stats, command)
 
-    def catch_up(self, k: int, t: float) -> bytes | None:
+    def catch_up(self, k: int, t: float, now: float) -> bytes | None:
         """Integrate over the ticks skipped before tick k. Returns the state at the last telemetry
         tick among them, if any: the monitor's sample at a tick waits for every robot, and at the
         end of a run that sample decides whether the run completed."""
@@ -395,7 +416,7 @@ class Agent:
         if t_tel >= self.t_state - 1e-12:
             if t_tel > self.t_state + 1e-12:
                 self.loop.advance(self.t_state, t_tel)
-            skipped_state = self.state_payload(k_tel, t_tel)
+            skipped_state = self.state_payload(k_tel, t_tel, now)
             self.t_state = t_tel
         self.loop.advance(self.t_state, t)
         return skipped_state
@@ -426,6 +447,8 @@ class Agent:
             self.late += 1
         k = grid.k
         t = k * self.period
+        if self.input_log is not None:
+            self.input_log.begin(k, now)
         self.receive(now, t)
         out = self.tick(k, t, now)
         if out.coord is not None:
@@ -438,13 +461,21 @@ class Agent:
             self.pub_stats.put(out.stats)
         if out.command is not None:
             self.robot.cmd_pub.put(out.command, attachment=self.robot.io.attachment)
+        if self.input_log is not None and (out.stats is not None or self.input_log.full):
+            self.flush_inputs()
         grid.k += 1
+
+    def flush_inputs(self) -> None:
+        if (payload := self.input_log.payload()) is not None:
+            self.pub_inputs.put(payload)
 
     def run(self, epoch: float, stop: Stop, config: protocol.FleetConfig | None = None) -> None:
         self.begin(epoch, config)
         gc.freeze()  # start-up objects never die: keep collections from walking them every tick
         while self.clock.sleep_until(self.next_wake(), stop):
             self.wake()
+        if self.input_log is not None:
+            self.flush_inputs()
         self.log(f"stopping ({stop.reason}) after {self.ticks} ticks, {self.late} late, "
                     f"{self.skipped} skipped; {self.loop.guard_events} refused steps; "
                     f"dropped: {dict(self.rejected) or 'nothing'}"
@@ -454,11 +485,12 @@ class Agent:
 
 def run(s: Scenario, i: int, connect: list[str], epoch: float | None = None, time_scale: float = 1.0,
         parent_pid: int | None = None, credentials=None, zenoh_config: str | None = None,
-        external_faults: bool = False, state_file: str | None = None, loader=None) -> int:
+        external_faults: bool = False, state_file: str | None = None, loader=None,
+        log_inputs: bool = False) -> int:
     if not 0 <= i < s.count:
         log(i, f"no robot {i} in {s.name} (0..{s.count - 1})")
         return 2
-    agent = Agent(s, i, time_scale, external_faults, state_file, loader)
+    agent = Agent(s, i, time_scale, external_faults, state_file, loader, log_inputs=log_inputs)
     stop = Stop(parent_pid)
     session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
                            announce=lambda text: log(i, text))

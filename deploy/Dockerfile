@@ -1,6 +1,7 @@
 # dgvf's images, built by `dgvf up` (dgvf/runtime/containers/images.py) with the repository as context:
 #   --target robot    agents, the target and the epoch barrier: Python, msgspec, eclipse-zenoh, dgvf
-#   --target monitor  the same plus the Rerun SDK (without its viewer: the monitor writes a file)
+#   --target monitor  the same plus the Rerun SDK (without its viewer: the monitor writes a file) and
+#                     mcap (the recorder, `dgvf record`)
 #   --target plant    the same as robot plus numpy, MuJoCo and numba: `dgvf plant --engine mujoco`
 # BASE_IMAGE: Python 3.11 with venv, e.g. the Debian base of deploy/base-image.sh (no registry
 # needed) or python:3.11-slim. Wheels only: no compiler anywhere.
@@ -23,6 +24,7 @@ COPY agent /src/agent
 COPY target /src/target
 COPY monitor /src/monitor
 COPY plant /src/plant
+COPY recorder /src/recorder
 # setuptools (the build backend) comes as a wheel into pip's isolated build environment
 RUN PIP_ONLY_BINARY= /opt/tools/bin/pip install --no-deps --target /opt/app /src
 

@@ -4,7 +4,8 @@
 # the generator writes. `dgvf up` builds the images, starts this, follows it, prints the
 # summary and removes everything. By hand, once the images exist (`dgvf up --build-only`):
 #   docker-compose -f FILE up --exit-code-from monitor; docker-compose -f FILE down
-# The monitor writes its summary and recording into $DGVF_OUT (default ./out).
+# The monitor writes its summary and recording into $DGVF_OUT (default ./out), the recorder
+# the run's messages (run.mcap, run.ros2.mcap).
 # Sites: a: robots 0,1,2,3,4.
 services:
   router-a:
@@ -14,7 +15,7 @@ services:
   barrier:
     image: "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"
     entrypoint: ["python", "-m", "dgvf.runtime.containers.barrier"]
-    command: ["--swarm", "paper-experiment-circle", "--agents", "5", "--target", "--connect", "tcp/router-a:7447"]
+    command: ["--swarm", "paper-experiment-circle", "--agents", "5", "--target", "--recorder", "--connect", "tcp/router-a:7447"]
     networks: ["site-a"]
     depends_on: ["router-a"]
   target:
@@ -29,30 +30,37 @@ services:
     depends_on: ["router-a"]
     volumes: ["${DGVF_OUT:-./out}:/out"]
     user: "${DGVF_USER:-0:0}"
+  recorder:
+    image: "${DGVF_MONITOR_IMAGE:-dgvf-monitor:latest}"
+    command: ["record", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--until", "60", "--out", "/out/run.mcap"]
+    networks: ["site-a"]
+    depends_on: ["router-a"]
+    volumes: ["${DGVF_OUT:-./out}:/out"]
+    user: "${DGVF_USER:-0:0}"
   agent-0:
     image: "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"
-    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "0"]
+    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "0", "--log-inputs"]
     networks: ["site-a"]
-    depends_on: ["router-a", "monitor"]
+    depends_on: ["router-a", "monitor", "recorder"]
   agent-1:
     image: "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"
-    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "1"]
+    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "1", "--log-inputs"]
     networks: ["site-a"]
-    depends_on: ["router-a", "monitor"]
+    depends_on: ["router-a", "monitor", "recorder"]
   agent-2:
     image: "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"
-    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "2"]
+    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "2", "--log-inputs"]
     networks: ["site-a"]
-    depends_on: ["router-a", "monitor"]
+    depends_on: ["router-a", "monitor", "recorder"]
   agent-3:
     image: "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"
-    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "3"]
+    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "3", "--log-inputs"]
     networks: ["site-a"]
-    depends_on: ["router-a", "monitor"]
+    depends_on: ["router-a", "monitor", "recorder"]
   agent-4:
     image: "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"
-    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "4"]
+    command: ["agent", "--scenario", "paper-experiment-circle", "--connect", "tcp/router-a:7447", "--id", "4", "--log-inputs"]
     networks: ["site-a"]
-    depends_on: ["router-a", "monitor"]
+    depends_on: ["router-a", "monitor", "recorder"]
 networks:
   site-a: {}

@@ -154,7 +154,7 @@ def test_the_guard_holds_the_last_good_state_when_a_step_fails():
     before = agent.loop.y
     agent.tick(0, 0.0, WALL0)
     assert agent.loop.holding and agent.loop.y == before and agent.loop.guard_events == 1
-    state = P.Validator().state(agent.state_payload(0, 0.0), 0, 2, 2)
+    state = P.Validator().state(agent.state_payload(0, 0.0, 0.0), 0, 2, 2)
     assert state.holding
     agent.loop.target = good
     agent.tick(1, agent.period, WALL0 + agent.period)

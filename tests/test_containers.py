@@ -6,6 +6,7 @@ only where `docker` is not installed, and fail where it is installed but does no
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -18,10 +19,12 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
 import pytest
 from runtime_helpers import DGVF, processes_with, run_env, wait_until
 
 from dgvf.core.scenario import ScenarioError, load
+from dgvf.runtime import protocol as P
 from dgvf.runtime.containers import chaos, compose, recovery
 from dgvf.runtime.containers import docker as dk
 from dgvf.runtime.containers import images as im
@@ -72,18 +75,29 @@ def test_the_checked_in_compose_file_is_what_the_generator_writes(tmp_path):
 def test_one_site_has_a_router_barrier_target_monitor_and_an_agent_per_robot(tmp_path):
     plan, path = generate(tmp_path, "paper-experiment-circle")
     services = compose.services(plan)
-    assert list(services) == ["router-a", "barrier", "target", "monitor", *(f"agent-{i}" for i in range(5))]
+    assert list(services) == ["router-a", "barrier", "target", "monitor", "recorder",
+                              *(f"agent-{i}" for i in range(5))]
     assert services["router-a"]["image"].endswith("dgvf-zenohd:latest}")
     assert "--connect" not in services["router-a"]["command"]
     assert services["monitor"]["volumes"] == ["${DGVF_OUT:-./out}:/out"]
     assert services["monitor"]["user"] == "${DGVF_USER:-0:0}"
     assert services["monitor"]["command"][-6:] == ["--until", "60", "--record", "/out/recording.rrd",
                                                    "--summary", "/out/summary.json"]
+    # the recorder, in the monitor's image, writes the run's messages beside the summary
+    recorder = services["recorder"]
+    assert recorder["image"] == services["monitor"]["image"] and recorder["volumes"] == services["monitor"]["volumes"]
+    assert recorder["command"][0] == "record"
+    assert recorder["command"][-4:] == ["--until", "60", "--out", "/out/run.mcap"]
+    assert "--recorder" in services["barrier"]["command"]   # the start waits for it
     for i in range(5):
         cmd = services[f"agent-{i}"]["command"]
         assert cmd[:3] == ["agent", "--scenario", "paper-experiment-circle"]
-        assert cmd[cmd.index("--connect") + 1] == "tcp/router-a:7447" and cmd[-2:] == ["--id", str(i)]
+        assert cmd[cmd.index("--connect") + 1] == "tcp/router-a:7447" and cmd[-3:] == ["--id", str(i), "--log-inputs"]
         assert "--epoch" not in cmd  # the barrier gives the epoch
+        assert "recorder" in services[f"agent-{i}"]["depends_on"]
+    quiet = compose.services(dataclasses.replace(plan, mcap=False))   # dgvf up --no-mcap
+    assert "recorder" not in quiet and "--recorder" not in quiet["barrier"]["command"]
+    assert all("--log-inputs" not in quiet[f"agent-{i}"]["command"] for i in range(5))
     tool = dk.compose_tool()
     ok = subprocess.run([*tool, "-f", str(path), "config", "-q"], capture_output=True, text=True) if tool else None
     assert ok is None or ok.returncode == 0, ok.stderr
@@ -132,7 +146,8 @@ def test_secure_every_service_mounts_only_its_own_key_and_every_endpoint_is_tls(
     plan, path = generate(tmp_path, "paper-experiment-circle", sites=2, secure=True)
     svc = compose.services(plan)
     creds = path.parent / "credentials"
-    identity = {"barrier": "launcher", "target": "target", "monitor": "monitor", "router-a": "router-a",
+    identity = {"barrier": "launcher", "target": "target", "monitor": "monitor", "recorder": "recorder",
+                "router-a": "router-a",
                 "router-b": "router-b", **{f"agent-{i}": f"agent-{i}" for i in range(5)}}
     assert set(svc) == set(identity)
     for name, me in identity.items():
@@ -579,6 +594,24 @@ def test_a_closed_network_in_containers_refuses_a_stranger(container_run):
                                                 "tls/router-a:7447 connected"], (stranger.stdout, stranger.stderr)
     # the commander's junk on agent 0's key never reached anyone
     assert container_run.summary["messages"]["rejected"] == 0
+
+
+@docker_test
+def test_a_container_run_logs_its_messages_and_a_robot_replays_from_them(container_run):
+    """The recorder's container wrote the run's messages beside the summary; robot 0 (site a,
+    never killed, hearing robot 2's two incarnations) replays on them byte for byte."""
+    from dgvf.recorder.log import RunLog
+    from dgvf.runtime.replay import replay_robot_log
+
+    log = RunLog(container_run.out / "run.mcap")
+    assert (container_run.out / "run.ros2.mcap").stat().st_size > 10_000
+    assert log.facts["robots"] == 5 and log.epoch is not None and log.facts["scenario_text"]
+    coord2 = {msgspec.msgpack.decode(r.payload, type=P.Coord).inc for r in log.messages()
+              if r.key == f"dgvf/{log.swarm}/agent/2/coord"}
+    assert len(coord2) == 2   # killed and started again
+    r = replay_robot_log(log, 0)
+    assert r.problem is None and r.divergence is None and r.ticks > 1000, r
+    assert "messages: " in container_run.stdout and "run.mcap" in container_run.stdout
 
 
 @docker_test

@@ -8,7 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 # a path into the repository's own folders, as the docs write them (`bench/agents.py`, docs/x.md)
-PATH = re.compile(r"(?<![\w/.-])((?:docs|bench|scripts|tests|deploy|dgvf|agent|target|monitor|plant|\.ci)"
+PATH = re.compile(r"(?<![\w/.-])((?:docs|bench|scripts|tests|deploy|dgvf|agent|target|monitor|plant|recorder|\.ci)"
                   r"/[\w./-]*[\w])")
 LINK = re.compile(r"\]\(([^)#\s]+)")   # markdown links and images
 

@@ -69,7 +69,7 @@ def test_the_end_is_honest(tmp_path, capsys, monitor_status, interrupted, alive,
                                    "samples": {"total": samples, "complete": samples}}))
     sup = Supervisor(tmp_path, {})
     sup.history.append({"t": 3.0, "process": "agent-4", "event": "died", "exit_code": -9, "pid": 123})
-    assert finish(s, summary, "rec.rrd", tmp_path, sup, [], {f"agent-{i}" for i in range(alive)},
+    assert finish(s, summary, "rec.rrd", None, tmp_path, sup, [], {f"agent-{i}" for i in range(alive)},
                   interrupted, not_executed) == code
     data = json.loads(summary.read_text())
     assert data["status"] == expected and data["processes"]["faults_not_executed"] == not_executed
@@ -85,7 +85,7 @@ def test_the_end_is_honest(tmp_path, capsys, monitor_status, interrupted, alive,
 def test_no_summary_is_a_failure_that_says_where_to_look(tmp_path, capsys):
     s = load(CIRCLE)
     sup = Supervisor(tmp_path, {})
-    assert finish(s, tmp_path / "none.json", "rec.rrd", tmp_path, sup, [], set(), False) == EXIT_FAILED
+    assert finish(s, tmp_path / "none.json", "rec.rrd", None, tmp_path, sup, [], set(), False) == EXIT_FAILED
     assert "monitor.log" in capsys.readouterr().err
 
 

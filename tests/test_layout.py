@@ -11,7 +11,7 @@ from pathlib import Path
 import dgvf.core
 
 CORE = Path(dgvf.core.__file__).parent
-RUNTIME_PACKAGES = ("dgvf.runtime", "dgvf.agent", "dgvf.target", "dgvf.monitor", "dgvf.plant")
+RUNTIME_PACKAGES = ("dgvf.runtime", "dgvf.agent", "dgvf.target", "dgvf.monitor", "dgvf.plant", "dgvf.recorder")
 
 
 def core_modules() -> list[str]:
@@ -66,7 +66,7 @@ PLUMBING = ("dgvf.runtime.admission", "dgvf.runtime.argtypes", "dgvf.runtime.clo
             "dgvf.runtime.net", "dgvf.runtime.protocol", "dgvf.runtime.reconfig", "dgvf.runtime.robot_io",
             "dgvf.runtime.ros2", "dgvf.runtime.schedule", "dgvf.runtime.security", "dgvf.runtime.signing",
             "dgvf.runtime.transport")
-PROCESSES = ("dgvf.agent", "dgvf.target", "dgvf.plant", "dgvf.monitor")
+PROCESSES = ("dgvf.agent", "dgvf.target", "dgvf.plant", "dgvf.monitor", "dgvf.recorder")
 
 
 def modules() -> dict[str, Path]:

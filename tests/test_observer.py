@@ -25,7 +25,7 @@ def test_a_sample_waits_for_a_staggered_robot_that_reports_late_in_a_slow_period
         agent.estimator.update(t, tuple(s.target_motion.position(t)))
         now = t + i / n * T                     # the simulated time robot i reports tick k
         obs.start_clock(now)
-        obs.add_state(agent.state_payload(k, t), f"dgvf/{s.name}/agent/{i}/state")
+        obs.add_state(agent.state_payload(k, t, 1.7e9), f"dgvf/{s.name}/agent/{i}/state")
         ready = obs.ready(t_now=now)
         if i < n - 1:
             assert ready == [], (i, now)          # still waiting for robots n - 1, ...

@@ -153,7 +153,7 @@ def test_an_agent_and_the_monitor_switch_at_the_same_tick():
             obs.add_commands([reconfigure(seq=1, t_apply=1.0)])
             agent.accept_commands([reconfigure(seq=2, t_apply=0.2)], t)  # before this tick: refused
         agent.tick(k, t, WALL0 + t)
-        state = msgspec.msgpack.decode(agent.state_payload(k, t), type=P.State)
+        state = msgspec.msgpack.decode(agent.state_payload(k, t, 0.0), type=P.State)
         if switched is None and agent.loop.ref != old:
             switched = k
             assert state.formation == 1

@@ -132,7 +132,8 @@ def test_only_w_id_sequence_and_times_cross_between_agents(fleet):
     kinds = {}
     for key, payload in fleet.heard:
         kinds.setdefault(key.split("/")[-1], []).append((key, payload))
-    assert set(kinds) == {"coord", "state", "stats", "pose"}
+    # (and, the run being recorded, each agent's input log for the recorder: no agent hears it)
+    assert set(kinds) == {"coord", "state", "stats", "pose", "inputs"}
     assert len(kinds["coord"]) > 5 * 30 * 15  # 5 agents at 30 Hz for most of 20 s
     for key, payload in kinds["coord"]:
         assert len(payload) < 64

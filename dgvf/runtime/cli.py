@@ -17,8 +17,8 @@ def _network(p: argparse.ArgumentParser) -> None:
                    help="a Zenoh JSON5 configuration to start from (default: $ZENOH_CONFIG if set)")
 
 
-def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenario", required=True, help="a scenario file or a built-in name")
+def _common(p: argparse.ArgumentParser, scenario_required: bool = True) -> None:
+    p.add_argument("--scenario", required=scenario_required, help="a scenario file or a built-in name")
     p.add_argument("--connect", action="append", metavar="ENDPOINT",
                    help=f"Zenoh router endpoint (repeatable; default {DEFAULT_ENDPOINT})")
     p.add_argument("--time-scale", type=time_scale, default=1.0, metavar="X",
@@ -72,7 +72,8 @@ def cmd_agent(args) -> int:
 
     return run(_load(args), args.id, _connect(args), args.epoch, args.time_scale, args.exit_with_parent,
                credentials=_credentials(args, f"agent-{args.id}"), zenoh_config=args.zenoh_config,
-               external_faults=args.external_faults, state_file=args.state_file, loader=_loader(args))
+               external_faults=args.external_faults, state_file=args.state_file, loader=_loader(args),
+               log_inputs=args.log_inputs)
 
 
 def cmd_target(args) -> int:
@@ -92,6 +93,12 @@ def cmd_plant(args) -> int:
 
 
 def cmd_monitor(args) -> int:
+    if args.log is not None:
+        from dgvf.runtime.rebuild import rebuild
+
+        return rebuild(args.log, record=args.record, summary=args.summary, spawn=args.spawn, serve=args.serve)
+    if args.scenario is None:
+        raise SystemExit("error: give --scenario S (or --from RUN.mcap)")
     from dgvf.monitor.main import run
 
     return run(_load(args), _connect(args), record=args.record, summary=args.summary, spawn=args.spawn,
@@ -109,7 +116,24 @@ def cmd_run(args) -> int:
         duration=args.duration, time_scale=args.time_scale, record=args.record, summary=args.summary,
         out_dir=args.out, delay_ms=args.delay_ms, jitter_ms=args.jitter_ms, loss_pct=args.loss_pct,
         start_timeout=args.start_timeout, router=args.router, credentials=args.credentials, secure=args.secure,
-        restart=args.restart, zenoh_config=args.zenoh_config, plant=args.plant, agent_start=args.agent_start))
+        restart=args.restart, zenoh_config=args.zenoh_config, plant=args.plant, agent_start=args.agent_start,
+        mcap=args.mcap, no_mcap=args.no_mcap))
+
+
+def cmd_record(args) -> int:
+    from dgvf.recorder.main import run
+
+    return run(_load(args), args.scenario, args.overrides, args.out, _connect(args), args.epoch, args.time_scale,
+               args.until, args.exit_with_parent, credentials=_credentials(args, "recorder"),
+               zenoh_config=args.zenoh_config)
+
+
+def cmd_replay(args) -> int:
+    from dgvf.runtime.replay import replay_robot, republish
+
+    if args.robot is not None:
+        return replay_robot(args.log, args.robot)
+    return republish(args.log, _connect(args), args.speed, zenoh_config=args.zenoh_config)
 
 
 def cmd_command(args) -> int:
@@ -155,6 +179,8 @@ def add_commands(sub) -> None:
     p.add_argument("--external-faults", action="store_true",
                    help="scheduled network faults (partition, isolate, link loss) are made in the network "
                         "(containers), so do not apply them here")
+    p.add_argument("--log-inputs", action="store_true",
+                   help="publish which messages each tick took (agent/ID/inputs), for `dgvf replay --robot`")
     p.set_defaults(func=cmd_agent)
 
     p = sub.add_parser("target", help="publish the target's pose")
@@ -169,9 +195,12 @@ def add_commands(sub) -> None:
     p.set_defaults(func=cmd_plant)
 
     p = sub.add_parser("monitor", help="observe a swarm: errors, statistics, Rerun recording, summary")
-    _common(p)
+    _common(p, scenario_required=False)
     p.add_argument("--record", type=recording_file, help="write a Rerun recording (.rrd) here")
     p.add_argument("--summary", help="write the summary JSON here (every second, and at the end)")
+    p.add_argument("--from", dest="log", type=existing_file, metavar="RUN.mcap",
+                   help="rebuild the recording and summary of a recorded run from its message log "
+                        "(no network; the scenario, its overrides and the clock are the log's)")
     view = p.add_mutually_exclusive_group()
     view.add_argument("--spawn", action="store_true", help="open a Rerun viewer")
     view.add_argument("--serve", action="store_true", help="serve a Rerun web viewer (on every interface)")
@@ -179,12 +208,37 @@ def add_commands(sub) -> None:
     p.add_argument("--no-status", action="store_true", help="no live status line")
     p.set_defaults(func=cmd_monitor)
 
+    p = sub.add_parser("record", help="write every message of a swarm to MCAP (and its ROS 2 channels "
+                                      "to a second file, a ROS 2 bag)")
+    _common(p)
+    p.add_argument("--out", required=True, metavar="RUN.mcap", help="the log (and RUN.ros2.mcap beside it)")
+    p.add_argument("--until", type=positive, metavar="T", help="finish a few seconds after simulated time T")
+    p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("replay", help="send a recorded run's messages again, or run one robot again on "
+                                      "exactly its recorded inputs and compare")
+    p.add_argument("log", type=existing_file, metavar="RUN.mcap", help="a log `dgvf run` or `dgvf record` wrote")
+    p.add_argument("--robot", type=int, metavar="I",
+                   help="run robot I's agent on a virtual clock with the inputs it took at each tick, and "
+                        "report the first message it sends differently (no network)")
+    p.add_argument("--speed", type=positive, default=1.0, metavar="X",
+                   help="re-publish X times faster than recorded (default 1)")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help=f"the router to publish on, an open one (repeatable; default {DEFAULT_ENDPOINT})")
+    p.add_argument("--zenoh-config", metavar="FILE", type=existing_file,
+                   help="a Zenoh JSON5 configuration to start from (default: $ZENOH_CONFIG if set)")
+    p.set_defaults(func=cmd_replay)
+
     p = sub.add_parser("run", help="run a scenario with every robot its own process")
     p.add_argument("scenario", help="a scenario file or a built-in name (see `dgvf list`)")
     p.add_argument("--duration", type=positive, help="simulated seconds (default: the scenario's)")
     p.add_argument("--time-scale", type=time_scale, default=1.0, metavar="X",
                    help="simulated seconds per wall second (default 1)")
     p.add_argument("--record", type=recording_file, help="the Rerun recording (default OUT/recording.rrd)")
+    mcap = p.add_mutually_exclusive_group()
+    mcap.add_argument("--mcap", metavar="RUN.mcap",
+                      help="the message log (default OUT/run.mcap; its ROS 2 channels also in OUT/run.ros2.mcap)")
+    mcap.add_argument("--no-mcap", action="store_true", help="no message log (and the agents log no inputs)")
     p.add_argument("--summary", help="the summary JSON (default OUT/summary.json)")
     p.add_argument("--out", type=out_dir, help="directory for the recording, summary and logs (default out/NAME-TIME)")
     p.add_argument("--delay-ms", type=positive, help="inject this delay on every link (ms, netem's delay)")

@@ -87,6 +87,8 @@ class RunOptions:
     zenoh_config: str | None = None
     plant: str | None = None           # plant.kind, if given
     agent_start: str = "fork"          # or "exec"
+    mcap: str | None = None            # the message log (default OUT/run.mcap)
+    no_mcap: bool = False              # no message log
 
 
 class Launcher:
@@ -132,6 +134,7 @@ class Launcher:
         self.logs = out / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
         self.record = o.record or str(out / "recording.rrd")
+        self.mcap = None if o.no_mcap else (o.mcap or str(out / "run.mcap"))
         self.summary_path = Path(o.summary or out / "summary.json")
         self.summary_path.unlink(missing_ok=True)
         self.state_dir = out / "state"
@@ -196,9 +199,12 @@ class Launcher:
             self.sup.spawn("target", ["target", "--scenario", self.scenario, *common], restartable=True)
         if s.spec.plant.kind == "external":  # the robots' stand-in hardware and motion capture
             self.sup.spawn("plant", ["plant", "--scenario", self.scenario, *common], restartable=True)
+        if self.mcap is not None:   # every message, and the agents say which ones each tick took
+            self.sup.spawn("recorder", ["record", "--scenario", self.scenario, *common, "--out", self.mcap])
+        logging = ["--log-inputs"] if self.mcap is not None else []
         for i in range(s.count):
             self.sup.spawn(f"agent-{i}", ["agent", "--scenario", self.scenario, "--id", str(i), *common,
-                                          "--state-file", str(self.state_dir / f"agent-{i}.state")],
+                                          "--state-file", str(self.state_dir / f"agent-{i}.state"), *logging],
                            restartable=True)
         say(f"{s.count} agents, router at {self.endpoint}{' (started here)' if o.router is None else ''}, "
             f"logs in {self.logs}")
@@ -227,23 +233,24 @@ class Launcher:
         self.commands = net.ring(keys.command, 16)
         self.events = net.publisher(keys.events, reliable=True)
         self.alive = net.liveliness(f"dgvf/{self.s.name}/alive/agent/*", 1 << 14)
-        self.monitor_alive = net.liveliness(keys.alive("monitor", "monitor"), 16)
-        self.monitor_up = False
-        # `dgvf plant` too, when it moves the robots (a physics world takes a second or two to build)
-        external = self.s.spec.plant.kind == "external"
-        self.plant_alive = net.liveliness(keys.alive("plant", "plant"), 16) if external else None
-        self.plant_up = not external
+        # the processes the start waits for besides the agents: the monitor, `dgvf plant` when it
+        # moves the robots (a physics world takes a second or two to build), the recorder
+        helpers = ["monitor"]
+        if self.s.spec.plant.kind == "external":
+            helpers.append("plant")
+        if self.mcap is not None:
+            helpers.append("recorder")
+        self.helpers = {name: net.liveliness(keys.alive(name, name), 16) for name in helpers}
+        self.helpers_up = dict.fromkeys(helpers, False)
 
     def follow_liveliness(self) -> None:
         for smp in self.alive.samples():
             i = protocol.Keys.agent_id(smp.key)
             if i is not None:
                 (self.up.add if smp.put else self.up.discard)(i)
-        for smp in self.monitor_alive.samples():
-            self.monitor_up = smp.put
-        if self.plant_alive is not None:
-            for smp in self.plant_alive.samples():
-                self.plant_up = smp.put
+        for name, ring in self.helpers.items():
+            for smp in ring.samples():
+                self.helpers_up[name] = smp.put
 
     def follow_commands(self) -> None:
         payloads = self.commands.payloads()
@@ -260,13 +267,13 @@ class Launcher:
     # --- the start barrier, the start, the run ---------------------------------------------------
 
     def wait_for_agents(self, stop: Stop) -> bool:
-        """Until every agent's liveliness token is up, the plant's (external plants), and the
-        monitor's, so that it sees the run from its first sample (False: stopped, or not all came
-        up in time)."""
+        """Until every agent's liveliness token is up, the plant's (external plants), the recorder's
+        and the monitor's, so that they see the run from its first message (False: stopped, or not
+        all came up in time)."""
         s = self.s
         limit = self.options.start_timeout if self.options.start_timeout is not None else 30.0 + 0.5 * s.count
         deadline = time.monotonic() + limit
-        while len(self.up) < s.count or not self.monitor_up or not self.plant_up:
+        while len(self.up) < s.count or not all(self.helpers_up.values()):
             if stop.stopped:
                 self.interrupted = True
                 return False
@@ -275,7 +282,7 @@ class Launcher:
                 say(f"{text} (before the start)")
             if time.monotonic() > deadline:
                 missing = sorted(set(range(s.count)) - self.up)
-                late = "monitor" if not self.monitor_up else "plant"
+                late = next(name for name, up in self.helpers_up.items() if not up)
                 say(f"agents {missing[:20]} did not come up within {limit:.0f} s; stopping" if missing else
                     f"the {late} did not come up within {limit:.0f} s (see {self.logs / (late + '.log')}); stopping")
                 return False
@@ -336,7 +343,8 @@ class Launcher:
             return
         sup.stop(["monitor"], grace=15.0)
         self.robots_alive = {n for n, c in sup.children.items() if n.startswith("agent-") and c.running}
-        sup.stop([n for n in sup.children if n not in ("monitor", "router")], grace=5.0)
+        sup.stop([n for n in sup.children if n not in ("monitor", "recorder", "router")], grace=5.0)
+        sup.stop(["recorder"], grace=15.0)   # after the others: their last messages are in the log
         if self.session is not None:
             self.session.close()
         sup.stop(["router"], grace=5.0)
@@ -359,7 +367,7 @@ class Launcher:
         # clock ends it early); the last round of the loop may fall just before the end
         not_executed = (self.injector.not_executed(self.s.spec.duration - 2 * POLL * self.options.time_scale)
                         if self.injector else [])
-        return finish(self.s, self.summary_path, self.record, self.logs, self.sup,
+        return finish(self.s, self.summary_path, self.record, self.mcap, self.logs, self.sup,
                       self.injector.done if self.injector else [], self.robots_alive, self.interrupted,
                       not_executed)
 

@@ -124,6 +124,9 @@ class Bus:
         self.queryables: list[tuple[str, object]] = []   # (key expression, () -> reply bytes or None)
         self.down = False        # a router restart: nothing is carried
         self.delivered = 0
+        # taps(due, key, payload or None for a liveliness change, put): everything the bus
+        # carries, as a recorder hears it (tests write it to a run's log)
+        self.taps: list = []
 
     def transport(self) -> MemoryTransport:
         return MemoryTransport(self)
@@ -139,6 +142,8 @@ class Bus:
             return
         due = self.clock.now() + self.latency
         sample = Sample(key, payload, attachment)
+        for tap in self.taps:
+            tap(due, key, payload, True)
         for ring in self.exact.get(key, ()):
             ring.push(due, sample)
             self.delivered += 1
@@ -149,6 +154,8 @@ class Bus:
 
     def _tell(self, key: str, put: bool) -> None:
         due = self.clock.now() + self.latency
+        for tap in self.taps:
+            tap(due, key, None, put)
         for expr, ring in self.watchers:
             if matches(expr, key):
                 ring.push(due, Sample(key, b"", None, put))
@@ -248,15 +255,20 @@ class Lockstep:
     schedule, the fleet's latest reconfiguration for agents that start later).
 
     ``latency``: wall seconds from a put to its delivery. ``recording``: a monitor.recording
-    Recording to write the samples to, as the real monitor does.
+    Recording to write the samples to, as the real monitor does. ``log_inputs``: the agents
+    publish their input logs, as in a recorded run (agent/inputs.py); ``tap``: called with
+    everything the bus carries (Bus.taps), from the first token on.
     """
 
-    def __init__(self, scenario: str, overrides: list[str] = (), latency: float = 0.0005, recording=None):
+    def __init__(self, scenario: str, overrides: list[str] = (), latency: float = 0.0005, recording=None,
+                 log_inputs: bool = False, tap=None):
         overrides = list(overrides)
-        self.scenario = scenario
+        self.scenario, self.overrides, self.log_inputs = scenario, overrides, log_inputs
         self.s = s = load(scenario, overrides)
         self.clock = clock = VirtualClock(WALL0)
         self.bus = Bus(clock, latency)
+        if tap is not None:
+            self.bus.taps.append(tap)
         self.epoch = WALL0 + START_DELAY
         self.loader = lambda extra: load(scenario, [*overrides, *extra])
         self.keys = keys = protocol.Keys(s.name)
@@ -303,7 +315,7 @@ class Lockstep:
         agent.main.run does."""
         state = str(Path(self._state_dir.name) / f"agent-{i}.state") if self._state_dir else None
         agent = Agent(self.s, i, 1.0, state_file=state, loader=self.loader, clock=self.clock,
-                            say=self._log(f"agent-{i}"))
+                      say=self._log(f"agent-{i}"), log_inputs=self.log_inputs)
         cfg = fleet_config(self.keys, self.bus.transport(), 0.0) if config else None
         return self._add(f"agent-{i}", agent, cfg)
 

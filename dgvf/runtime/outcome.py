@@ -100,7 +100,7 @@ class LiveStatus:
         self.bar.close()
 
 
-def finish(s: Scenario, summary_path: Path, record: str, logs: Path, sup, executed: list,
+def finish(s: Scenario, summary_path: Path, record: str, mcap: str | None, logs: Path, sup, executed: list,
            robots_alive: set[str], interrupted: bool, not_executed: list = ()) -> int:
     """Merge the launcher's view into the monitor's summary, print it, and choose the exit status.
 
@@ -144,4 +144,8 @@ def finish(s: Scenario, summary_path: Path, record: str, logs: Path, sup, execut
         print(line)
     print(f"summary: {summary_path}")
     print(f"recording: {record}")
+    if mcap is not None:
+        from dgvf.recorder.writer import ros2_path
+
+        print(f"messages: {mcap} (and the ROS 2 bag {ros2_path(Path(mcap))})")
     return {"completed": EXIT_COMPLETED, "interrupted": EXIT_INTERRUPTED}.get(status, EXIT_FAILED)

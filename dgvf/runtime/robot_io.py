@@ -97,10 +97,12 @@ class RobotIO:
 
     # --- commands (the agent sends, the plant or the robot receives) ----------------------------------
 
-    def encode_command(self, t_sim: float, u: tuple[float, ...]) -> bytes:
+    def encode_command(self, t_sim: float, u: tuple[float, ...], t_wall: float | None = None) -> bytes:
+        """``t_wall``: the stamp (default: the clock now)."""
         if self.topics is None:
             self.seq += 1
-            return P.encode(P.Command(P.VERSION, self.i, self.inc, self.seq, t_sim, self.clock.now(), list(u)))
+            stamp = self.clock.now() if t_wall is None else t_wall
+            return P.encode(P.Command(P.VERSION, self.i, self.inc, self.seq, t_sim, stamp, list(u)))
         if self.unicycle:
             vz = u[2] if len(u) == 3 else 0.0
             return self.topics.encode_twist(u[0], u[1], vz, t=self.wall_time(t_sim))

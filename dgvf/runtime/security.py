@@ -2,7 +2,7 @@
 whose access control (default deny) follows the scenario.
 
 Every process has one identity, the common name of its certificate: ``router``, ``launcher``,
-``monitor``, ``target``, ``commander`` and ``agent-<i>``. The router accepts only clients whose
+``monitor``, ``recorder``, ``target``, ``commander``, ``plant`` and ``agent-<i>``. The router accepts only clients whose
 certificate the swarm's CA signed (mutual TLS), and then lets each identity do only its job:
 
 | identity   | may put / declare                                  | may hear                          |
@@ -12,6 +12,7 @@ certificate the swarm's CA signed (mutual TLS), and then lets each identity do o
 |            |                                                    | robot/i/{pose,sensed}, command    |
 | target     | target/<name>/**, alive/target/<name>              | the epoch reply                   |
 | monitor    | alive/monitor/monitor (it is listening)            | everything of the swarm           |
+| recorder   | alive/recorder/recorder                            | everything of the swarm           |
 | launcher   | the epoch reply, events, the config reply          | liveliness, the epoch query,      |
 |            |                                                    | command, the config query         |
 | commander  | command; queries config                            | the config reply                  |
@@ -48,7 +49,7 @@ from dgvf.runtime.protocol import Keys
 from dgvf.runtime.robot_io import RobotIO
 
 CA_NAME = "dgvf swarm CA"
-ROLES = ("router", "launcher", "monitor", "target", "commander", "plant")
+ROLES = ("router", "launcher", "monitor", "recorder", "target", "commander", "plant")
 
 
 def identities(s: Scenario) -> list[str]:
@@ -223,10 +224,11 @@ def access_control(s: Scenario, routers: list[str] = ("router",)) -> dict:
             _rule("{}-heard-by", "egress", ["declare_subscriber"], [f"dgvf/{s.name}/target/{target}/**"]),
             _rule("{}-alive", "ingress", ["liveliness_token"], [k.alive("target", target)])]))
     observe = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"]
-    grant("monitor",
-          _rule("monitor-observe", "ingress", [*observe, "query"], [swarm]),
-          _rule("monitor-alive", "ingress", ["liveliness_token"], [k.alive("monitor", "monitor")]),
-          _rule("monitor-hear", "egress", ["put", "liveliness_token", "reply"], [swarm]))
+    for observer in ("monitor", "recorder"):
+        grant(observer,
+              _rule(f"{observer}-observe", "ingress", [*observe, "query"], [swarm]),
+              _rule(f"{observer}-alive", "ingress", ["liveliness_token"], [k.alive(observer, observer)]),
+              _rule(f"{observer}-hear", "egress", ["put", "liveliness_token", "reply"], [swarm]))
     grant("launcher",
           _rule("launcher-observe", "ingress", observe, [k.alive_all]),
           _rule("launcher-hear", "egress", ["liveliness_token", "reply"], [k.alive_all]),

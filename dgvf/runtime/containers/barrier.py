@@ -23,7 +23,7 @@ def say(text: str) -> None:
 
 
 def run(swarm: str, agents: int, target: bool, connect: list[str], credentials: str | None = None,
-        plant: bool = False) -> int:
+        plant: bool = False, recorder: bool = False) -> int:
     import zenoh
     from zenoh.handlers import FifoChannel
 
@@ -47,6 +47,7 @@ def run(swarm: str, agents: int, target: bool, connect: list[str], credentials: 
         up_agents: set[int] = set()
         up_target: set[str] = set()
         up_plant: set[str] = set()
+        up_recorder: set[str] = set()
         told = 0.0
         while not stop.stopped and not epoch:
             while (smp := alive.try_recv()) is not None:
@@ -59,14 +60,18 @@ def run(swarm: str, agents: int, target: bool, connect: list[str], credentials: 
                     (up_target.add if put else up_target.discard)(key)
                 elif "/alive/plant/" in key:
                     (up_plant.add if put else up_plant.discard)(key)
-            if len(up_agents) >= agents and (up_target or not target) and (up_plant or not plant):
+                elif "/alive/recorder/" in key:
+                    (up_recorder.add if put else up_recorder.discard)(key)
+            if (len(up_agents) >= agents and (up_target or not target) and (up_plant or not plant)
+                    and (up_recorder or not recorder)):
                 epoch.append(time.time() + START_DELAY)
                 print(f"barrier: epoch {epoch[0]!r}", flush=True)
                 break
             if time.monotonic() - told > 5.0:
                 missing = sorted(set(range(agents)) - up_agents)
                 say(f"waiting for agents {missing}" + (" and the target" if target and not up_target else "")
-                    + (" and the plant" if plant and not up_plant else ""))
+                    + (" and the plant" if plant and not up_plant else "")
+                    + (" and the recorder" if recorder and not up_recorder else ""))
                 told = time.monotonic()
             stop.wait_until(time.time() + 0.05)
         while stop.wait_until(time.time() + 1.0):
@@ -84,10 +89,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--agents", type=int, required=True, help="how many agents to wait for")
     p.add_argument("--target", action="store_true", help="wait for the target too")
     p.add_argument("--plant", action="store_true", help="wait for the plant too (an external plant)")
+    p.add_argument("--recorder", action="store_true", help="wait for the recorder too")
     p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT")
     p.add_argument("--credentials", metavar="DIR", help="present the launcher's certificate from DIR (mutual TLS)")
     args = p.parse_args(argv)
-    return run(args.swarm, args.agents, args.target, args.connect, args.credentials, args.plant)
+    return run(args.swarm, args.agents, args.target, args.connect, args.credentials, args.plant, args.recorder)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ def cmd_up(args) -> int:
                    site_lists=dict(args.site or []), duration=args.duration, time_scale=args.time_scale,
                    out=args.out, base_image=args.base_image, start_timeout=args.start_timeout,
                    write_compose=args.write_compose, build_only=args.build_only,
-                   secure=args.secure, plant=args.plant)
+                   secure=args.secure, plant=args.plant, no_mcap=args.no_mcap)
     if opts.site_lists and opts.sites != 1:
         raise SystemExit("error: give either --sites N or --site NAME=IDS")
     try:
@@ -63,6 +63,8 @@ def add_command(sub) -> None:
     p.add_argument("--plant", choices=["internal", "external", "mujoco"],
                    help="as for `dgvf run`: external and mujoco add a `dgvf plant` container (mujoco: robots "
                         "with mass, in their own image) (default: the scenario's plant.kind)")
+    p.add_argument("--no-mcap", action="store_true",
+                   help="no recorder: the run's messages are not written to OUT/run.mcap")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (as for `dgvf sim`)")
     p.set_defaults(func=cmd_up)

@@ -94,6 +94,7 @@ class Plan:
     mounts: tuple[str, ...] = ()     # volumes of every service that reads the scenario
     secure: bool = False             # mutual TLS and access control, a key per container
     plant: str | None = None         # an external plant's engine (kinematic, mujoco): its container
+    mcap: bool = True                # the recorder's container, and agents that log their inputs
 
     def endpoint(self, site: Site) -> str:
         return f"{'tls' if self.secure else 'tcp'}/{site.router}:{ROUTER_PORT}"
@@ -162,7 +163,8 @@ def services(plan: Plan) -> dict:
                               "entrypoint": ["python", "-m", "dgvf.runtime.containers.barrier"],
                               "command": ["--swarm", plan.name, "--agents", str(plan.robots),
                                           *(["--target"] if plan.target else []),
-                                          *(["--plant"] if plan.plant else []), "--connect", plan.endpoint(home)],
+                                          *(["--plant"] if plan.plant else []),
+                                          *(["--recorder"] if plan.mcap else []), "--connect", plan.endpoint(home)],
                               "networks": [home.network], "depends_on": [home.router]}, "launcher")
     if plan.target:
         out["target"] = secured(dgvf(robot_image, home, ["target", *common, "--connect", plan.endpoint(home)]),
@@ -173,14 +175,22 @@ def services(plan: Plan) -> dict:
     monitor = dgvf("${DGVF_MONITOR_IMAGE:-dgvf-monitor:latest}", home,
                    ["monitor", *common, "--connect", plan.endpoint(home), "--until", f"{plan.duration:g}",
                     "--record", "/out/recording.rrd", "--summary", "/out/summary.json"])
-    monitor["volumes"] = [*monitor.get("volumes", []), "${DGVF_OUT:-./out}:/out"]
-    # its files in $DGVF_OUT belong to who runs dgvf up, as do the keys (0600) it reads
-    monitor["user"] = "${DGVF_USER:-0:0}"
-    out["monitor"] = secured(monitor, "monitor")
+    observers = [("monitor", monitor)]
+    if plan.mcap:   # every message, in the monitor's image (mcap); the agents say what each tick took
+        observers.append(("recorder", dgvf("${DGVF_MONITOR_IMAGE:-dgvf-monitor:latest}", home,
+                                           ["record", *common, "--connect", plan.endpoint(home), "--until",
+                                            f"{plan.duration:g}", "--out", "/out/run.mcap"])))
+    for name, svc in observers:
+        svc["volumes"] = [*svc.get("volumes", []), "${DGVF_OUT:-./out}:/out"]
+        # its files in $DGVF_OUT belong to who runs dgvf up, as do the keys (0600) it reads
+        svc["user"] = "${DGVF_USER:-0:0}"
+        out[name] = secured(svc, name)
+    logging = ["--log-inputs"] if plan.mcap else []
     for i in range(plan.robots):
         site = plan.site_of(i)
-        svc = dgvf(robot_image, site, ["agent", *common, "--connect", plan.endpoint(site), "--id", str(i)])
-        svc["depends_on"] = [site.router, "monitor"]
+        svc = dgvf(robot_image, site, ["agent", *common, "--connect", plan.endpoint(site), "--id", str(i),
+                                       *logging])
+        svc["depends_on"] = [site.router, *(name for name, _ in observers)]
         out[f"agent-{i}"] = secured(svc, f"agent-{i}")
     return out
 
@@ -227,7 +237,8 @@ def render(plan: Plan, origin: str) -> str:
             "# the generator writes. `dgvf up` builds the images, starts this, follows it, prints the",
             "# summary and removes everything. By hand, once the images exist (`dgvf up --build-only`):",
             "#   docker-compose -f FILE up --exit-code-from monitor; docker-compose -f FILE down",
-            "# The monitor writes its summary and recording into $DGVF_OUT (default ./out).",
+            "# The monitor writes its summary and recording into $DGVF_OUT (default ./out), the recorder",
+            "# the run's messages (run.mcap, run.ros2.mcap).",
             f"# Sites: {'; '.join(f'{s.name}: robots ' + ','.join(map(str, s.robots)) for s in plan.sites)}."]
     if plan.secure:
         head.append(f"# A closed network: each service mounts the CA and its own key from ./{CREDENTIALS}/.")

@@ -35,7 +35,7 @@ ZENOHD_VERSION = "1.10.2"
 #: What goes into dgvf-robot, dgvf-monitor and dgvf-plant (the Dockerfile's build context, .dockerignore).
 APP_INPUTS = ("deploy/Dockerfile", "deploy/requirements-robot.txt", "deploy/requirements-monitor.txt",
               "deploy/requirements-plant.txt", "pyproject.toml", "README.md", "dgvf", "agent", "target", "monitor",
-              "plant")
+              "plant", "recorder")
 
 
 @dataclass(frozen=True)

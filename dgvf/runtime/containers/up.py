@@ -53,6 +53,7 @@ class Options:
     build_only: bool = False
     secure: bool = False
     plant: str | None = None   # internal, external or mujoco, as `dgvf run --plant`
+    no_mcap: bool = False      # no recorder (as `dgvf run --no-mcap`)
 
     def all_overrides(self) -> list[str]:
         extra = [] if self.duration is None else [f"duration={float(self.duration)}"]
@@ -74,7 +75,8 @@ def plan_for(prepared: Prepared, opts: Options, cache: Path) -> cp.Plan:
                    target=s.spec.target is not None, duration=s.spec.duration,
                    sites=cp.split(s.count, opts.sites, opts.site_lists),
                    overrides=tuple(opts.all_overrides()), time_scale=opts.time_scale, mounts=tuple(mounts),
-                   secure=opts.secure, plant=s.spec.plant.engine if s.spec.plant.kind == "external" else None)
+                   secure=opts.secure, plant=s.spec.plant.engine if s.spec.plant.kind == "external" else None,
+                   mcap=not opts.no_mcap)
 
 
 def write(plan: cp.Plan, prepared: Prepared, cache: Path, folder: Path, file_name: str, origin: str) -> Path:
@@ -209,6 +211,8 @@ def _flags(opts: Options) -> list[str]:
         flags.append("--secure")
     if opts.plant is not None:
         flags += ["--plant", opts.plant]
+    if opts.no_mcap:
+        flags.append("--no-mcap")
     for o in opts.overrides:
         flags += ["--set", o]
     return flags
@@ -266,11 +270,25 @@ def _drive(opts: Options, plan: cp.Plan, file: Path, project: str, env: dict, de
             code = st["monitor"][1]
             if code != 0:
                 raise dk.DockerError(f"the monitor exited with code {code} (its log will be in logs/monitor.log)")
+            if plan.mcap:
+                _wait_for_recorder(project, dep)
             return
         if result.epoch is not None and now > result.epoch + plan.duration / scale + 30.0:
             say("the monitor did not finish within 30 s of the end; stopping it")
             dk.docker("stop", "--time", "15", dep.container("monitor"))
             return
+
+
+def _wait_for_recorder(project: str, dep: Deployment, limit: float = 20.0) -> None:
+    """The recorder ends a few seconds after the monitor (--until and a grace): its files are
+    closed and indexed when it exits, so the containers must not go before."""
+    deadline = time.monotonic() + limit
+    while states(project).get("recorder", ("exited", 0))[0] != "exited":
+        if time.monotonic() > deadline:
+            say(f"the recorder did not finish within {limit:g} s of the monitor; stopping it")
+            dk.docker("stop", "--time", "15", dep.container("recorder"))
+            return
+        time.sleep(0.5)
 
 
 def _apply_due(pending: list[Step], result: Result, plan: cp.Plan, down: set[str]) -> None:
@@ -292,7 +310,7 @@ def _apply_due(pending: list[Step], result: Result, plan: cp.Plan, down: set[str
 def _report_exits(st: dict, down: set[str], reported: set[str], result: Result, scale: float) -> None:
     """Say once about each container that exited on its own (the monitor's exit ends the run)."""
     for service, (state, code) in sorted(st.items()):
-        if state == "exited" and service not in down | reported | {"monitor"}:
+        if state == "exited" and service not in down | reported | {"monitor", "recorder"}:
             reported.add(service)
             t = "" if result.epoch is None else f" at sim time {(time.time() - result.epoch) * scale:.1f} s"
             result.exited_early.append(f"{service} exited with code {code}{t}")
@@ -339,5 +357,7 @@ def _finish(prepared: Prepared, plan: cp.Plan, project: str, work: Path, out: Pa
               f"coordination {r['peak_coord_error']:.3g}; {back}")
     print(f"summary: {out / 'summary.json'}")
     print(f"recording: {out / 'recording.rrd'}")
+    if plan.mcap:
+        print(f"messages: {out / 'run.mcap'} (and the ROS 2 bag {out / 'run.ros2.mcap'})")
     print(f"logs: {out / 'logs'}")
     return 0

@@ -2,10 +2,11 @@
 
 Between agents only ``Coord`` travels: the sender's virtual coordinates w = (w1, ..., w_m), its
 id, its incarnation and sequence number, and two times (about 50 bytes). Everything else
-(``State``, ``Stats``) is telemetry for the monitor and never feeds back into control; ``Pose``
-is the target's position, ``Event`` the launcher's record of an injected fault, ``Reconfigure``
-a live change of the formation (the commander's) and ``FleetConfig`` the latest one (the
-launcher's answer to a query, for processes that start later).
+(``State``, ``Stats``; ``Inputs`` in a recorded run) is telemetry for the monitor and the
+recorder and never feeds back into control; ``Pose`` is the target's position, ``Event`` the
+launcher's record of an injected fault, ``Reconfigure`` a live change of the formation (the
+commander's) and ``FleetConfig`` the latest one (the launcher's answer to a query, for
+processes that start later).
 
 Messages are msgpack arrays (msgspec structs with ``array_like``), versioned by their first
 element. ``Validator`` checks what a message is: size, version, types, finiteness, lengths and
@@ -30,6 +31,11 @@ from dgvf.runtime.protocol.histograms import (
 )
 from dgvf.runtime.protocol.keys import Keys, new_incarnation
 from dgvf.runtime.protocol.messages import (
+    INPUT_COMMAND,
+    INPUT_LEADER,
+    INPUT_ROBOT_POSE,
+    INPUT_SENSED,
+    INPUT_TARGET,
     MAX_COORD_BYTES,
     MAX_COORDINATES,
     MAX_EPOCH_BYTES,
@@ -45,6 +51,7 @@ from dgvf.runtime.protocol.messages import (
     Coord,
     Event,
     FleetConfig,
+    Inputs,
     Leader,
     LinkStats,
     PlantStatus,
@@ -54,6 +61,7 @@ from dgvf.runtime.protocol.messages import (
     Sensed,
     State,
     Stats,
+    TickInputs,
     encode,
     overrides_problem,
     signed_event,
@@ -62,6 +70,11 @@ from dgvf.runtime.protocol.validate import Validator
 
 __all__ = [
     "AGE_BINS",
+    "INPUT_COMMAND",
+    "INPUT_LEADER",
+    "INPUT_ROBOT_POSE",
+    "INPUT_SENSED",
+    "INPUT_TARGET",
     "LATENCY_EDGES_MS",
     "MAX_COORDINATES",
     "MAX_COORD_BYTES",
@@ -78,6 +91,7 @@ __all__ = [
     "Coord",
     "Event",
     "FleetConfig",
+    "Inputs",
     "Keys",
     "Leader",
     "LinkStats",
@@ -88,6 +102,7 @@ __all__ = [
     "Sensed",
     "State",
     "Stats",
+    "TickInputs",
     "Validator",
     "age_bin",
     "age_quantile",

@@ -27,6 +27,9 @@ class Keys:
     def stats(self, i: int | str) -> str:
         return f"dgvf/{self.swarm}/agent/{i}/stats"
 
+    def inputs(self, i: int | str) -> str:
+        return f"dgvf/{self.swarm}/agent/{i}/inputs"
+
     def pose(self, name: str) -> str:
         return f"dgvf/{self.swarm}/target/{name}/pose"
 
@@ -36,6 +39,10 @@ class Keys:
     @property
     def alive_all(self) -> str:
         return f"dgvf/{self.swarm}/alive/**"
+
+    @property
+    def everything(self) -> str:
+        return f"dgvf/{self.swarm}/**"
 
     @property
     def epoch(self) -> str:

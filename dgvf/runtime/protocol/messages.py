@@ -97,6 +97,30 @@ class Stats(msgspec.Struct, array_like=True, frozen=True):
     links: list[LinkStats]
 
 
+class TickInputs(msgspec.Struct, array_like=True, frozen=True):
+    """What an agent took off the network at one tick: each message named by its source (a
+    neighbour's id, or one of the INPUT_* codes), incarnation and sequence number."""
+
+    k: int                    # the tick
+    now: float                # s, UNIX time the tick woke at (every stamp of the tick is this)
+    took: list[list[int]]     # [source, inc, seq] per message taken, in the order taken
+
+
+#: sources of an agent's inputs other than its neighbours (TickInputs.took)
+INPUT_LEADER, INPUT_TARGET, INPUT_ROBOT_POSE, INPUT_SENSED, INPUT_COMMAND = -1, -2, -3, -4, -5
+
+
+class Inputs(msgspec.Struct, array_like=True, frozen=True):
+    """An agent's input log, on ``agent/<id>/inputs`` when the run is recorded (about once a
+    simulated second): what `dgvf replay --robot` feeds the agent again, tick by tick. A message
+    it could not name (not decodable) has inc and seq -1."""
+
+    v: int
+    id: int
+    inc: int
+    ticks: list[TickInputs]
+
+
 class Leader(msgspec.Struct, array_like=True, frozen=True):
     """A pinned target's own path parameter w1_L(t), on ``target/<name>/leader``: the virtual
     leader of the w1 consensus for the robots that hear it."""
