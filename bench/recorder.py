@@ -1,6 +1,6 @@
 """What the message log costs: `dgvf run` with the recorder (the default) against `--no-mcap`.
 
-    python bench/recorder.py [--scenario paper-circumnavigation] [--duration 30] [--window 15]
+    python bench/recorder.py [--scenario paper-enclosing] [--duration 30] [--window 15]
                              [--rounds 3]
 
 Each round runs the scenario twice, alternately with and without the log. Over a steady window
@@ -41,7 +41,9 @@ def runtime_ns(pid: int) -> int:
 
 def pid_in(log: Path) -> int | None:
     text = log.read_text() if log.exists() else ""
-    return int(text.split("running as pid ")[1].split()[0]) if "running as pid " in text else None
+    if "running as pid " not in text:
+        return None
+    return int(text.split("running as pid ")[1].split()[0].rstrip(":"))
 
 
 def one_run(scenario: str, duration: float, window: float, logged: bool, out: Path) -> dict:
@@ -74,7 +76,7 @@ def one_run(scenario: str, duration: float, window: float, logged: bool, out: Pa
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenario", default="paper-circumnavigation")
+    ap.add_argument("--scenario", default="paper-enclosing")
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--window", type=float, default=15.0)
     ap.add_argument("--rounds", type=int, default=3)
