@@ -74,6 +74,29 @@ def one_run(scenario: str, duration: float, window: float, logged: bool, out: Pa
     return row
 
 
+def input_log_us_per_tick(taken: int, ticks_per_message: int, repeats: int = 20000) -> float:
+    """One agent's input log in-process: µs per tick to name ``taken`` messages and send the log
+    every ``ticks_per_message`` ticks (the fleet's runs cannot resolve a cost this small)."""
+    from dgvf.agent.inputs import InputLog
+    from dgvf.runtime import protocol as P
+
+    payload = P.encode(P.Coord(P.VERSION, 1, 0xDEADBEEF, 12345, 1.0, 1.7e9, [0.5, 1.5]))
+
+    class Ring:
+        def payloads(self) -> list[bytes]:
+            return [payload] * taken
+
+    log = InputLog(0, 1)
+    ring = log.wrap(Ring(), 1)
+    start = time.perf_counter()
+    for k in range(repeats):
+        log.begin(k, 1.7e9 + k)
+        ring.payloads()
+        if k % ticks_per_message == 0:
+            log.payload()
+    return (time.perf_counter() - start) / repeats * 1e6
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="paper-enclosing")
@@ -102,6 +125,10 @@ def main() -> None:
     print(f"| recorder CPU (of one core) | - | {med(True, 'recorder_cpu'):.1%} |")
     print(f"| log size (MB per robot-minute) | - | {med(True, 'mb_per_robot_minute'):.3f} "
           f"({med(True, 'ros2_share'):.0%} of it the ROS 2 bag) |")
+    taken = max(len(nb) for nb in s.graph.neighbours) + 1   # the neighbours' and the target's messages
+    rate = round(s.spec.network.rate_hz)
+    cost = statistics.median(input_log_us_per_tick(taken, rate) for _ in range(5))
+    print(f"input log alone, in-process: {cost:.1f} us per tick ({taken} messages a tick, sent every {rate} ticks)")
 
 
 if __name__ == "__main__":

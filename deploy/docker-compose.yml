@@ -10,7 +10,7 @@
 services:
   router-a:
     image: "${DGVF_ROUTER_IMAGE:-dgvf-zenohd:latest}"
-    command: ["--listen", "tcp/0.0.0.0:7447", "--no-multicast-scouting", "--cfg=scouting/gossip/enabled:false"]
+    command: ["--listen", "tcp/0.0.0.0:7447", "--no-multicast-scouting", "--cfg=scouting/gossip/enabled:false", "--cfg=transport/link/tx/queue/size/real_time:8", "--cfg=transport/link/tx/queue/size/data:8"]
     networks: ["site-a"]
   barrier:
     image: "${DGVF_ROBOT_IMAGE:-dgvf-robot:latest}"

@@ -55,9 +55,22 @@ def run(s: Scenario, scenario: str, overrides: list[str], out: str, connect: lis
     session = open_session("client", connect, stop=stop, credentials=credentials, config_file=zenoh_config,
                            announce=say)
     started = time.monotonic()
+    # In a closed network a publisher hears only of subscribers on its own keys (the access
+    # control's egress rule), so a key only the recorder listens to (an agent's input log) would
+    # never be sent to a subscriber on ** alone: those are subscribed to by name, and left out of **.
+    by_name = {keys.inputs(i) for i in range(s.count)}
+
+    def on_sample(smp) -> None:
+        arrived.append((time.time_ns(), str(smp.key_expr), smp.payload.to_bytes(), True))
+
+    def on_any(smp) -> None:
+        if str(smp.key_expr) not in by_name:
+            on_sample(smp)
+
     try:
-        session.declare_subscriber(keys.everything, lambda smp: arrived.append(
-            (time.time_ns(), str(smp.key_expr), smp.payload.to_bytes(), True)))
+        session.declare_subscriber(keys.everything, on_any)
+        for key in sorted(by_name):
+            session.declare_subscriber(key, on_sample)
         session.liveliness().declare_subscriber(keys.alive_all, lambda smp: arrived.append(
             (time.time_ns(), str(smp.key_expr), None, smp.kind == put)), history=True)
         net = ZenohTransport(session)

@@ -76,7 +76,7 @@ def test_experiment_converges_with_every_robot_its_own_process(fleet):
     assert summary["status"] == "completed" and summary["processes"]["died"] == []
     pids = {name: p[0] for name, p in summary["processes"]["pids"].items()}
     agents = {pids[f"agent-{i}"] for i in range(5)}
-    assert len(agents) == 5 and len(set(pids.values())) == len(pids) == 8  # router, monitor, target, 5 agents
+    assert len(agents) == 5 and len(set(pids.values())) == len(pids) == 9  # router, monitor, recorder, target, 5 agents
     a = summary["agents"]
     assert (a["alive"], a["restarts"], a["reporting"], a["holding"]) == (5, 0, 5, [])
     # every robot reports (5 Hz telemetry); under load a report can miss its sample now and then

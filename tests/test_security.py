@@ -51,6 +51,10 @@ def test_access_control_denies_by_default_and_lets_each_identity_do_only_its_job
     assert f"{base}/agent/1/coord" in heard and f"{base}/agent/3/coord" in heard
     assert f"{base}/agent/0/coord" not in heard and f"{base}/target/target/pose" in heard  # ring neighbours only
     assert allowed("monitor", "ingress", "put") == [] and allowed("monitor", "ingress", "declare_queryable") == []
+    # the recorder hears everything and says only that it is there
+    assert allowed("recorder", "ingress", "put") == [] and allowed("recorder", "ingress", "declare_queryable") == []
+    assert allowed("recorder", "egress", "put") == [f"{base}/**"]
+    assert allowed("recorder", "ingress", "liveliness_token") == [f"{base}/alive/recorder/recorder"]
     assert allowed("target", "ingress", "put") == [f"{base}/target/target/**"]
     assert allowed("launcher", "ingress", "declare_queryable") == [f"{base}/config", f"{base}/epoch"]
     for identity in ("agent-2", "target", "monitor", "commander"):

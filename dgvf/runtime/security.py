@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dgvf.core.scenario import Scenario
+from dgvf.runtime.net import TX_QUEUE
 from dgvf.runtime.protocol import Keys
 from dgvf.runtime.robot_io import RobotIO
 
@@ -278,7 +279,10 @@ def router_config(s: Scenario, credentials: Credentials, listen: list[str], conn
         "listen": {"endpoints": list(listen)},
         "connect": {"endpoints": list(connect)},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
-        "transport": {"link": {"protocols": ["tls"], "tls": credentials.router_tls()}},
+        # the queue of dgvf's own sessions (dgvf.runtime.net.TX_QUEUE): with Zenoh's default of 2
+        # batches the router dropped a few messages a second towards the recorder in a 5-robot run
+        "transport": {"link": {"protocols": ["tls"], "tls": credentials.router_tls(),
+                               "tx": {"queue": {"size": dict(TX_QUEUE)}}}},
         "access_control": access_control(s, routers),
     }
 

@@ -21,6 +21,8 @@ import string
 from dataclasses import dataclass
 from pathlib import Path
 
+from dgvf.runtime.net import TX_QUEUE
+
 ROUTER_PORT = 7447
 WAN = "wan"
 CREDENTIALS = "credentials"   # the folder beside the compose file that `dgvf up --secure` fills
@@ -151,7 +153,9 @@ def services(plan: Plan) -> dict:
             cmd = ["-c", f"{CREDS_MOUNT}/{site.router}.json5"]
         else:
             cmd = ["--listen", f"tcp/0.0.0.0:{ROUTER_PORT}", "--no-multicast-scouting",
-                   "--cfg=scouting/gossip/enabled:false"]
+                   "--cfg=scouting/gossip/enabled:false",
+                   # the queue of dgvf's own sessions, as in a closed network's configuration
+                   *(f"--cfg=transport/link/tx/queue/size/{p}:{n}" for p, n in TX_QUEUE.items())]
             if site is not home:
                 cmd += ["--connect", plan.endpoint(home)]
         out[site.router] = {"image": "${DGVF_ROUTER_IMAGE:-dgvf-zenohd:latest}", "command": cmd,
