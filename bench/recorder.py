@@ -1,14 +1,15 @@
 """What the message log costs: `dgvf run` with the recorder (the default) against `--no-mcap`.
 
     python bench/recorder.py [--scenario paper-enclosing] [--duration 30] [--window 15]
-                             [--rounds 3]
+                             [--rounds 3] [--input-log-only]
 
 Each round runs the scenario twice, alternately with and without the log. Over a steady window
 (from a third of the run) it reads the scheduler's own runtime of every thread
 (/proc/PID/task/*/schedstat, ns: this kernel's tick-sampled utime does not serve, see
 docs/performance.md) of the recorder and of the agents (whose input logs are the other cost),
 and the machine's busy fraction from /proc/stat. After the run: the log's size (run.mcap and
-run.ros2.mcap) per robot and simulated minute. Medians over the rounds are printed.
+run.ros2.mcap) per robot and simulated minute. Medians over the rounds are printed, and last
+the agents' input log alone, in-process (``--input-log-only``: only that).
 """
 
 from __future__ import annotations
@@ -103,8 +104,19 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--window", type=float, default=15.0)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--input-log-only", action="store_true")
     a = ap.parse_args()
     s = load(a.scenario)
+    if not a.input_log_only:
+        fleet(a, s)
+    taken = max(len(nb) for nb in s.graph.neighbours) + 1   # the neighbours' and the target's messages
+    rate = round(s.spec.network.rate_hz)
+    cost = statistics.median(input_log_us_per_tick(taken, rate) for _ in range(5))
+    print(f"input log alone, in-process: {cost:.1f} us per tick ({taken} messages a tick, sent every {rate} ticks)")
+
+
+def fleet(a, s) -> None:
+    """The runs with and without the log, alternately, and their table."""
     rows: dict[bool, list[dict]] = {True: [], False: []}
     with tempfile.TemporaryDirectory(prefix="dgvf-bench-recorder-") as tmp:
         for r in range(a.rounds):
@@ -125,10 +137,6 @@ def main() -> None:
     print(f"| recorder CPU (of one core) | - | {med(True, 'recorder_cpu'):.1%} |")
     print(f"| log size (MB per robot-minute) | - | {med(True, 'mb_per_robot_minute'):.3f} "
           f"({med(True, 'ros2_share'):.0%} of it the ROS 2 bag) |")
-    taken = max(len(nb) for nb in s.graph.neighbours) + 1   # the neighbours' and the target's messages
-    rate = round(s.spec.network.rate_hz)
-    cost = statistics.median(input_log_us_per_tick(taken, rate) for _ in range(5))
-    print(f"input log alone, in-process: {cost:.1f} us per tick ({taken} messages a tick, sent every {rate} ticks)")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import msgspec
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
@@ -114,6 +116,33 @@ def test_a_payload_that_would_not_come_back_the_same_is_kept_whole(tmp_path):
     assert got == [(f"dgvf/{s.name}/agent/1/coord", odd), (f"dgvf/{s.name}/agent/1/coord", b"\xc1 not msgpack"),
                    (f"dgvf/{s.name}/something/new", P.encode(MESSAGES[0])), (f"dgvf/{s.name}/agent/1/state", nan)]
     assert writer.undecoded == 4
+
+
+KEY_KINDS = ["agent/1/coord", "agent/1/state", "agent/1/stats", "agent/1/inputs", "target/target/pose",
+             "robot/1/pose", "robot/1/cmd", "robot/1/sensed", "plant/status", "events", "command", "not/a/key"]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(KEY_KINDS),
+                          st.one_of(st.binary(max_size=80),
+                                    st.sampled_from([P.encode(m) for m in MESSAGES]),
+                                    # a real message with one byte changed
+                                    st.tuples(st.sampled_from([P.encode(m) for m in MESSAGES]), st.integers(0, 200),
+                                              st.integers(0, 255)).map(lambda t: t[0][:t[1]] + bytes([t[2]])
+                                                                        + t[0][t[1] + 1:]))),
+                max_size=30))
+def test_whatever_arrives_comes_back_from_the_log_byte_for_byte(tmp_path_factory, arrivals):
+    """The recorder keeps every payload on every key, well-formed or not: the log gives back the
+    bytes that arrived, in order, and nothing it writes raises."""
+    s = load(CIRCLE)
+    path = tmp_path_factory.mktemp("fuzz") / "run.mcap"
+    writer = RunWriter(path, s)
+    sent = [(f"dgvf/{s.name}/{kind}", payload) for kind, payload in arrivals]
+    for n, (key, payload) in enumerate(sent):
+        writer.message(1_700_000_000_000_000_000 + n, key, payload)
+    writer.run_facts({"swarm": s.name, "epoch": None, "time_scale": 1.0})
+    writer.close()
+    assert [(r.key, r.payload) for r in RunLog(path).messages()] == sent
 
 
 def test_a_file_that_is_not_a_run_log_is_refused_by_name(tmp_path):
