@@ -77,10 +77,6 @@ def topic_of(swarm: str, key: str) -> str:
     return "/" + key.removeprefix(f"dgvf/{swarm}/")
 
 
-def key_of(swarm: str, topic: str) -> str:
-    return f"dgvf/{swarm}{topic}"
-
-
 # --- JSON twins: the wire's structs with named fields ---------------------------------------------
 
 _TWINS: dict[type, type] = {}
