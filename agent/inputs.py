@@ -74,6 +74,7 @@ class LoggedRing:
 class InputLog:
     def __init__(self, i: int, inc: int):
         self.i, self.inc = i, inc
+        self.seq = 0   # Inputs messages sent (a replay tells a lost one from a skipped tick)
         self.ticks: list[P.TickInputs] = []
         self.took: list[list[int]] = []
         self.names = 0   # messages named since the last payload
@@ -84,7 +85,7 @@ class InputLog:
     @property
     def full(self) -> bool:
         """Time to send, whatever the tick: the message stays well under its size limit."""
-        return self.names + len(self.ticks) > MAX_NAMES
+        return self.names + len(self.took) + len(self.ticks) > MAX_NAMES
 
     def begin(self, k: int, now: float) -> None:
         """A tick starts: what the rings give from now on is this tick's."""
@@ -96,6 +97,7 @@ class InputLog:
         """The ticks since the last call, as an Inputs message (None: none)."""
         if not self.ticks:
             return None
-        msg = P.Inputs(P.VERSION, self.i, self.inc, self.ticks)
+        msg = P.Inputs(P.VERSION, self.i, self.inc, self.seq, self.ticks)
+        self.seq += 1
         self.ticks, self.took, self.names = [], [], 0   # called at a tick's end: the next begins afresh
         return P.encode(msg)

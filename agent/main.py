@@ -421,11 +421,14 @@ class Agent:
         self.loop.advance(self.t_state, t)
         return skipped_state
 
+    def grid_phase(self) -> float:
+        """Where this agent ticks in a period of the fleet's grid: i / N with network.stagger."""
+        return self.i / self.s.count if self.s.spec.network.stagger and self.robot is None else 0.0
+
     def begin(self, epoch: float, config: protocol.FleetConfig | None = None) -> None:
         """Join the fleet's grid at the first tick not yet past: tick k, simulated time k T, at
-        wall time epoch + (k + phase) T_wall (phase i / N with network.stagger)."""
-        period_wall, net = self.period_wall, self.s.spec.network
-        phase = self.i / self.s.count if net.stagger and self.robot is None else 0.0
+        wall time epoch + (k + phase) T_wall (``grid_phase``)."""
+        period_wall, net, phase = self.period_wall, self.s.spec.network, self.grid_phase()
         self.grid = grid = Grid(epoch + phase * period_wall, period_wall, self.clock.now())
         if config is not None and config.seq > 0:  # the fleet was reconfigured before this start
             self.adopt(config, grid.k)

@@ -3,7 +3,7 @@
     python bench/recorder.py [--scenario paper-enclosing] [--duration 30] [--window 15]
                              [--rounds 3] [--input-log-only]
 
-Each round runs the scenario twice, alternately with and without the log. Over a steady window
+Each round runs the scenario twice, with and without the log (which first alternates). Over a steady window
 (from a third of the run) it reads the scheduler's own runtime of every thread
 (/proc/PID/task/*/schedstat, ns: this kernel's tick-sampled utime does not serve, see
 docs/performance.md) of the recorder and of the agents (whose input logs are the other cost),
@@ -120,7 +120,7 @@ def fleet(a, s) -> None:
     rows: dict[bool, list[dict]] = {True: [], False: []}
     with tempfile.TemporaryDirectory(prefix="dgvf-bench-recorder-") as tmp:
         for r in range(a.rounds):
-            for logged in (True, False):
+            for logged in (True, False) if r % 2 == 0 else (False, True):   # alternately first
                 rows[logged].append(one_run(a.scenario, a.duration, a.window, logged, Path(tmp) / f"{r}-{logged}"))
                 print(f"round {r + 1} {'log' if logged else 'no log'}: {json.dumps(rows[logged][-1])}",
                       file=sys.stderr, flush=True)

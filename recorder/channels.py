@@ -9,10 +9,7 @@ would not come back the same (``logged`` checks every one), goes on ``/undecoded
 base64.
 
 Robots' poses and commands, and the target's pose, are written a second time as ROS 2 messages
-(geometry_msgs PoseStamped and Twist, CDR, the layouts of dgvf.runtime.ros2), on ``/robot<i>/pose``,
-``/robot<i>/cmd_vel`` and ``/target/pose``: what ROS 2 tools read as a bag. A robot's pose
-comes from its plant (``robot/<i>/pose``) or, where the agent simulates its robot, from the
-agent's telemetry (``agent/<i>/state``).
+(recorder/views.py).
 """
 
 from __future__ import annotations
@@ -20,13 +17,10 @@ from __future__ import annotations
 import functools
 import json
 import typing
-from dataclasses import dataclass
 
 import msgspec
 
 from dgvf.runtime import protocol as P
-from dgvf.runtime.ros2 import cdr
-from dgvf.runtime.ros2.types import POSE_STAMPED, TWIST, Time, quaternion_from_yaw
 
 # (the last chunks of a key under dgvf/<swarm>/) -> the message it carries; "*" is any one chunk
 KINDS: dict[tuple[str, ...], type] = {
@@ -75,6 +69,15 @@ def kind_of(swarm: str, key: str) -> type | None:
 
 def topic_of(swarm: str, key: str) -> str:
     return "/" + key.removeprefix(f"dgvf/{swarm}/")
+
+
+def robot_of(key: str) -> int | None:
+    """The robot a key is about: i in ``.../agent/<i>/...`` or ``.../robot/<i>/...``, else None."""
+    parts = key.split("/")
+    for j, part in enumerate(parts[:-1]):
+        if part in ("agent", "robot") and parts[j + 1].isdigit():
+            return int(parts[j + 1])
+    return None
 
 
 # --- JSON twins: the wire's structs with named fields ---------------------------------------------
@@ -133,7 +136,7 @@ _decoders = {cls: msgspec.msgpack.Decoder(cls) for cls in KINDS.values()}
 _encoder = msgspec.json.Encoder()
 
 
-def logged(cls: type, payload: bytes) -> tuple[object, bytes] | None:
+def json_form(cls: type, payload: bytes) -> tuple[object, bytes] | None:
     """A wire payload of message ``cls``, decoded and as JSON; None where it does not decode or
     its JSON would not give it back the same (not written as dgvf writes it: extra fields, other
     integer widths; or a float JSON has no number for, NaN or infinite)."""
@@ -153,10 +156,18 @@ def to_json(msg) -> bytes:
 
 def to_wire(cls: type, data: bytes) -> bytes:
     """The msgpack payload of a JSON message: the bytes that were sent."""
-    if cls is Undecoded:
-        return msgspec.json.decode(data, type=Undecoded).payload
     msg = msgspec.json.decode(data, type=twin(cls))
     return P.encode(msgspec.convert(msg, cls, from_attributes=True))
+
+
+def as_builtins(msg) -> dict:
+    """A wire message as a dict of its named fields (what its JSON holds)."""
+    return msgspec.to_builtins(msgspec.convert(msg, twin(type(msg)), from_attributes=True))
+
+
+def from_builtins(cls: type, obj: dict):
+    """``as_builtins`` the other way."""
+    return msgspec.convert(msgspec.convert(obj, twin(cls)), cls, from_attributes=True)
 
 
 def undecoded_json(key: str, payload: bytes) -> bytes:
@@ -165,64 +176,3 @@ def undecoded_json(key: str, payload: bytes) -> bytes:
 
 def liveliness_json(key: str, put: bool) -> bytes:
     return _encoder.encode(Liveliness(key, put))
-
-
-def decode_json(cls: type, data: bytes):
-    """A JSON message as its wire struct."""
-    return msgspec.convert(msgspec.json.decode(data, type=twin(cls)), cls, from_attributes=True)
-
-
-# --- ROS 2 views ---------------------------------------------------------------------------------
-
-_RULE = "=" * 80
-_TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
-_VECTOR3 = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
-ROS2_SCHEMAS = {
-    POSE_STAMPED.name: "\n".join([
-        "std_msgs/Header header\ngeometry_msgs/Pose pose", _RULE,
-        "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id", _RULE, _TIME + _RULE,
-        "MSG: geometry_msgs/Pose\ngeometry_msgs/Point position\ngeometry_msgs/Quaternion orientation", _RULE,
-        "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z", _RULE,
-        "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"]),
-    TWIST.name: "\n".join(["geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular", _RULE, _VECTOR3]),
-}
-FRAME = "world"
-
-
-@dataclass(frozen=True)
-class RosView:
-    topic: str
-    type_name: str
-    data: bytes
-
-
-def _pose(topic: str, t_wall: float, p, theta: float) -> RosView:
-    z = p[2] if len(p) == 3 else 0.0
-    data = cdr.encode_pose_stamped(Time.from_seconds(t_wall), FRAME, (p[0], p[1], z), quaternion_from_yaw(theta))
-    return RosView(topic, POSE_STAMPED.name, data)
-
-
-def ros_view(msg, unicycle: bool, internal_plant: bool) -> RosView | None:
-    """The ROS 2 message of a decoded wire message, or None for one that has none (or whose values
-    a ROS 2 message cannot carry: the recorder keeps whatever arrived, believable or not)."""
-    try:
-        return _ros_view(msg, unicycle, internal_plant)
-    except (ValueError, IndexError):   # not finite, out of range, too few components
-        return None
-
-
-def _ros_view(msg, unicycle: bool, internal_plant: bool) -> RosView | None:
-    if isinstance(msg, P.RobotPose):
-        return _pose(f"/robot{msg.id}/pose", msg.t_wall, msg.p, msg.theta)
-    if isinstance(msg, P.State) and internal_plant:
-        return _pose(f"/robot{msg.id}/pose", msg.t_wall, msg.x, msg.theta)
-    if isinstance(msg, P.Pose):
-        return _pose("/target/pose", msg.t_wall, msg.p, 0.0)
-    if isinstance(msg, P.Command):
-        u = msg.u
-        if unicycle:   # (v, omega[, z'])
-            linear, angular = (u[0], 0.0, u[2] if len(u) == 3 else 0.0), (0.0, 0.0, u[1])
-        else:          # a velocity
-            linear, angular = (u[0], u[1], u[2] if len(u) == 3 else 0.0), (0.0, 0.0, 0.0)
-        return RosView(f"/robot{msg.id}/cmd_vel", TWIST.name, cdr.encode_twist(linear, angular))
-    return None

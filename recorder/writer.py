@@ -10,14 +10,12 @@ reader refuses a file whose schemas are not ROS 2 message definitions, so they c
 from __future__ import annotations
 
 import json
-from collections import Counter
 from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
 
-from dgvf.runtime import protocol as P
-
 from . import channels as C
+from . import views
 
 PROFILE = "ros2"
 LIBRARY = "dgvf"
@@ -62,7 +60,6 @@ class RunWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.all = _File(self.path)
         self.ros = _File(ros2_path(self.path))
-        self.counts: Counter[str] = Counter()   # messages by channel (the ROS 2 views too)
         self.messages = 0                        # off the wire
         self.undecoded = 0
         self.bytes_in = 0
@@ -76,45 +73,36 @@ class RunWriter:
         self.bytes_in += len(payload)
         self.messages += 1
         cls = C.kind_of(self.swarm, key)
-        logged = C.logged(cls, payload) if cls is not None else None
-        if logged is None:
+        form = C.json_form(cls, payload) if cls is not None else None
+        if form is None:
             self.undecoded += 1
             ch = self._json_channel(C.UNDECODED_TOPIC, C.Undecoded, f"dgvf/{self.swarm}/**")
             self.all.writer.add_message(ch, recv_ns, C.undecoded_json(key, payload), recv_ns)
-            self.counts[C.UNDECODED_TOPIC] += 1
             return
-        msg, data = logged
+        msg, data = form
         topic = C.topic_of(self.swarm, key)
         stamp = getattr(msg, "t_wall", None)
         publish_ns = round(stamp * 1e9) if stamp is not None and 0 < stamp < 1e11 else recv_ns
         self.all.writer.add_message(self._json_channel(topic, cls, key), recv_ns, data, publish_ns)
-        self.counts[topic] += 1
-        i = getattr(msg, "id", None)
-        view = C.ros_view(msg, i is not None and 0 <= i < len(self.unicycle) and self.unicycle[i],
+        i = C.robot_of(key)
+        view = views.ros_view(msg, i, i is not None and 0 <= i < len(self.unicycle) and self.unicycle[i],
                           self.internal_plant)
         if view is not None:
-            schema = C.ROS2_SCHEMAS[view.type_name].encode()
+            schema = views.ROS2_SCHEMAS[view.type_name].encode()
             for f in (self.all, self.ros):
                 ch = f.channel(view.topic, view.type_name, "ros2msg", schema, "cdr", {"key": key})
                 f.writer.add_message(ch, recv_ns, view.data, publish_ns)
-            self.counts[view.topic] += 1
 
     def liveliness(self, recv_ns: int, key: str, put: bool) -> None:
         ch = self._json_channel(C.LIVELINESS_TOPIC, C.Liveliness, f"dgvf/{self.swarm}/alive/**")
         self.all.writer.add_message(ch, recv_ns, C.liveliness_json(key, put), recv_ns)
-        self.counts[C.LIVELINESS_TOPIC] += 1
 
     def run_facts(self, facts: dict) -> None:
         """The run's metadata (values JSON-encoded: MCAP metadata is text to text)."""
         self.all.writer.add_metadata(RUN_METADATA, {k: json.dumps(v) for k, v in facts.items()})
 
     def close(self) -> None:
-        self.all.close()
-        self.ros.close()
-
-
-def fleet_config_fact(config: P.FleetConfig | None) -> dict | None:
-    import msgspec
-
-    return None if config is None else msgspec.to_builtins(msgspec.convert(config, C.twin(P.FleetConfig),
-                                                                          from_attributes=True))
+        try:
+            self.all.close()
+        finally:
+            self.ros.close()

@@ -612,9 +612,9 @@ def test_a_container_run_logs_its_messages_and_a_robot_replays_from_them(contain
     r = replay_robot_log(log, 0)
     # every tick the same bytes; should the recorder have missed an input robot 0 took (none in the
     # runs here since the routers queue 8 batches), the replay stops there, at least half-way
-    assert r.divergence is None and r.ticks > 600, r
+    assert r.divergence is None and r.unlogged == 0 and r.ticks > 600, r
     assert r.problem is None or ("not in the log" in r.problem and r.compared > 600), r
-    assert "messages: " in container_run.stdout and "run.mcap" in container_run.stdout
+    assert f"log: {container_run.out / 'run.mcap'}" in container_run.stdout
 
 
 @docker_test

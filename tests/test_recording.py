@@ -26,6 +26,7 @@ from runtime_helpers import DGVF, Processes, dgvf_run, free_port, processes_with
 
 from dgvf.core.scenario import load
 from dgvf.recorder import channels as C
+from dgvf.recorder import views
 from dgvf.recorder.log import LogError, RunLog
 from dgvf.recorder.writer import RUN_METADATA, RunWriter, ros2_path
 from dgvf.runtime import protocol as P
@@ -73,7 +74,7 @@ MESSAGES = [
     P.State(P.VERSION, 1, 5, 10, 1.0, 1.7e9, [1.0, -2.5e-17], 0.5, [1.0, 2.0], [0.2, -1e300], 3, 1, False, True, 2),
     P.Stats(P.VERSION, 1, 5, 1.0, 1.7e9, 10, 1, 0, 10, 0, 0, 0, {"late": 2, "not finite": 1},
             [P.LinkStats(2, 3, 1, 0, 0, 0, 0, [0] * 12, [0] * 5, 1)]),
-    P.Inputs(P.VERSION, 1, 5, [P.TickInputs(3, 1.7e9 + 0.5, [[0, 5, 3], [P.INPUT_TARGET, 1, 4], [2, -1, -1]])]),
+    P.Inputs(P.VERSION, 1, 5, 0, [P.TickInputs(3, 1.7e9 + 0.5, [[0, 5, 3], [P.INPUT_TARGET, 1, 4], [2, -1, -1]])]),
     P.Pose(P.VERSION, 9, 4, 2.0, 1.7e9, [1.0, 2.0]),
     P.Leader(P.VERSION, 9, 4, 2.0, 1.7e9, [12.5]),
     P.RobotPose(P.VERSION, 2, 8, 1, 2.0, 1.7e9, [1.0, 2.0, 3.0], -3.1),
@@ -89,7 +90,7 @@ MESSAGES = [
 def test_every_message_comes_back_from_its_json_byte_for_byte(msg):
     payload = P.encode(msg)
     cls = type(msg)
-    decoded, data = C.logged(cls, payload)
+    decoded, data = C.json_form(cls, payload)
     assert decoded == msg
     assert C.to_wire(cls, data) == payload
     obj = json.loads(data)
@@ -190,7 +191,7 @@ def check_files(path: Path, s) -> dict[str, int]:
             msg = typestore.deserialize_cdr(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             if conn.msgtype == "geometry_msgs/msg/PoseStamped":
-                assert msg.header.frame_id == C.FRAME and stamp > 0
+                assert msg.header.frame_id == views.FRAME and stamp > 0
                 assert abs(msg.pose.orientation.w ** 2 + msg.pose.orientation.z ** 2 - 1.0) < 1e-12
     return counts
 
@@ -262,7 +263,8 @@ def test_a_robot_replayed_on_its_inputs_sends_the_same_bytes(case, circle_log, t
     log = RunLog(path)
     for i in robots:
         r = replay_robot_log(log, i)
-        assert r.problem is None and r.divergence is None, (i, r)
+        # in lock step the log holds everything the bus carried: nothing unaccounted for either
+        assert r.identical and r.unlogged == 0, (i, r)
         # every tick's coordination message (or, on events, some), telemetry, statistics, commands
         assert r.ticks > 50 and r.compared > (r.ticks if case != "event-triggered" else 20)
 
@@ -318,6 +320,7 @@ def test_a_replay_says_which_input_is_missing(circle_log, tmp_path):
     # the seq of message 10 moved away: the name the agent logged is no longer in the log
     altered(path, gone, P.Keys(s.name).coord(4), 10, lambda obj: obj.__setitem__("seq", 10**6))
     r = replay_robot_log(RunLog(gone), 0)
+    assert not r.identical and r.divergence is None and r.compared > 10   # the same up to there
     assert r.problem is not None and "the message 10 of incarnation" in r.problem
     assert "agent/4/coord, which is not in the log" in r.problem
 
@@ -359,7 +362,7 @@ def test_a_recorded_run_rebuilds_and_replays_and_goes_round_again(tmp_path):
     proc, live = dgvf_run([CIRCLE, "--duration", "6"], out, env, timeout=120)
     assert proc.returncode == 0, proc.stderr
     log = out / "run.mcap"
-    assert f"messages: {log}" in proc.stdout
+    assert f"log: {log}" in proc.stdout
     s = load(CIRCLE)
     counts = check_files(log, s)
     assert set(counts) == {f"/robot{i}/pose" for i in range(s.count)} | {"/target/pose"}
@@ -397,14 +400,17 @@ def test_a_recorded_run_rebuilds_and_replays_and_goes_round_again(tmp_path):
 
 
 @pytest.mark.fleet
-def test_a_directed_pinned_run_replays_byte_for_byte(tmp_path):
+def test_a_directed_pinned_run_in_a_closed_network_replays_byte_for_byte(tmp_path):
+    """--secure: the access control tells a publisher only of subscribers on its own keys, so
+    the chain's last robot, whose coordination messages no robot hears, and every input log reach
+    the recorder only because it subscribes to each key by name."""
     env = run_env()
     scenario, overrides = DIRECTED_PINNED
-    proc, _ = dgvf_run([scenario, "--duration", "5", *(a for o in overrides for a in ("--set", o))],
-                          tmp_path, env, timeout=120)
+    proc, _ = dgvf_run([scenario, "--duration", "5", "--secure", *(a for o in overrides for a in ("--set", o))],
+                       tmp_path, env, timeout=120)
     assert proc.returncode == 0, proc.stderr
     log = RunLog(tmp_path / "run.mcap")
-    for i in (0, 1, 8):   # led by the target, the middle and the end of the chain
+    for i in (0, 1, 8):   # led by the target, the middle and the end of the chain (heard by no one)
         r = replay_robot_log(log, i)
-        assert r.problem is None and r.divergence is None and r.ticks > 100, (i, r)
+        assert r.identical and r.ticks > 100, (i, r)
     assert wait_until(lambda: processes_with(env) == [], 10), processes_with(env)

@@ -129,7 +129,8 @@ def cmd_record(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from dgvf.runtime.replay import replay_robot, republish
+    from dgvf.runtime.replay import replay_robot
+    from dgvf.runtime.republish import republish
 
     if args.robot is not None:
         return replay_robot(args.log, args.robot)

@@ -282,9 +282,12 @@ class Launcher:
                 say(f"{text} (before the start)")
             if time.monotonic() > deadline:
                 missing = sorted(set(range(s.count)) - self.up)
-                late = next(name for name, up in self.helpers_up.items() if not up)
-                say(f"agents {missing[:20]} did not come up within {limit:.0f} s; stopping" if missing else
-                    f"the {late} did not come up within {limit:.0f} s (see {self.logs / (late + '.log')}); stopping")
+                if missing:
+                    say(f"agents {missing[:20]} did not come up within {limit:.0f} s; stopping")
+                else:
+                    late = next(name for name, up in self.helpers_up.items() if not up)
+                    say(f"the {late} did not come up within {limit:.0f} s (see {self.logs / (late + '.log')}); "
+                        "stopping")
                 return False
             time.sleep(0.05)
         return True

@@ -263,7 +263,7 @@ class Lockstep:
     def __init__(self, scenario: str, overrides: list[str] = (), latency: float = 0.0005, recording=None,
                  log_inputs: bool = False, tap=None):
         overrides = list(overrides)
-        self.scenario, self.overrides, self.log_inputs = scenario, overrides, log_inputs
+        self.scenario, self.log_inputs = scenario, log_inputs
         self.s = s = load(scenario, overrides)
         self.clock = clock = VirtualClock(WALL0)
         self.bus = Bus(clock, latency)

@@ -144,8 +144,8 @@ def finish(s: Scenario, summary_path: Path, record: str, mcap: str | None, logs:
         print(line)
     print(f"summary: {summary_path}")
     print(f"recording: {record}")
-    if mcap is not None:
+    if mcap is not None and Path(mcap).is_file():
         from dgvf.recorder.writer import ros2_path
 
-        print(f"messages: {mcap} (and the ROS 2 bag {ros2_path(Path(mcap))})")
+        print(f"log: {mcap} (and the ROS 2 bag {ros2_path(Path(mcap))})")
     return {"completed": EXIT_COMPLETED, "interrupted": EXIT_INTERRUPTED}.get(status, EXIT_FAILED)

@@ -14,15 +14,12 @@ the run).
 
 from __future__ import annotations
 
+import itertools
 import sys
 from pathlib import Path
 
-import msgspec
-
 from dgvf.core.metrics import write_summary
-from dgvf.recorder import channels as C
 from dgvf.recorder.log import LogError, RunLog
-from dgvf.runtime import protocol
 from dgvf.runtime.clock import VirtualClock
 from dgvf.runtime.lockstep import Bus
 
@@ -31,12 +28,6 @@ GRACE = 5.0   # s of recorded wall time after the log's end for the monitor to f
 
 def say(text: str) -> None:
     print(f"monitor: {text}", file=sys.stderr, flush=True)
-
-
-def fleet_config(log: RunLog) -> protocol.FleetConfig | None:
-    facts = log.facts.get("config")
-    return None if facts is None else msgspec.convert(msgspec.convert(facts, C.twin(protocol.FleetConfig)),
-                                                      protocol.FleetConfig, from_attributes=True)
 
 
 def rebuild_summary(log: RunLog, recording=None, say=say) -> dict:
@@ -55,7 +46,8 @@ def rebuild_summary(log: RunLog, recording=None, say=say) -> dict:
     monitor = Monitor(s, log.time_scale, log.loader(), s.spec.duration, recording, clock, say=say)
     monitor.attach(bus.transport())
     monitor.begin(log.epoch)
-    monitor.restore(fleet_config(log))
+    monitor.restore(log.fleet_config())
+    up: set[str] = set()   # liveliness as a token's holder sees it (a token heard twice is one token)
 
     def wake_until(t: float) -> None:
         while not monitor.done and monitor.next_wake() <= t:
@@ -63,19 +55,20 @@ def rebuild_summary(log: RunLog, recording=None, say=say) -> dict:
             monitor.wake()
 
     last = first.recv
-    for m in [first], messages:
-        for rec in m:
-            wake_until(rec.recv)
-            if monitor.done:
-                break
-            clock.set(max(clock.now(), rec.recv))
-            last = rec.recv
-            if rec.payload is not None:
-                bus.put(rec.key, rec.payload)
-            elif rec.put:
-                bus.declare_token(rec.key)
-            else:
-                bus.undeclare_token(rec.key)
+    for rec in itertools.chain([first], messages):
+        wake_until(rec.recv)
+        if monitor.done:
+            break
+        clock.set(max(clock.now(), rec.recv))
+        last = rec.recv
+        if rec.payload is not None:
+            bus.put(rec.key, rec.payload)
+        elif rec.put and rec.key not in up:
+            up.add(rec.key)
+            bus.declare_token(rec.key)
+        elif not rec.put and rec.key in up:
+            up.discard(rec.key)
+            bus.undeclare_token(rec.key)
     wake_until(last + GRACE)
     state = monitor.finish(stopped=False)
     return monitor.obs.summary(state)

@@ -1,23 +1,18 @@
-"""`dgvf replay RUN.mcap`: a recorded run again, on a router or for one robot.
+"""`dgvf replay RUN.mcap --robot I`: one robot of a recorded run again, on exactly its inputs
+(the whole run onto a router is dgvf/runtime/republish.py).
 
-``republish``: every recorded message put again on its key, at its recorded pace (``speed``
-times faster), stamps moved to now, and the epoch and fleet config answered as the launcher
-did, so `dgvf monitor --scenario S` (with ``--time-scale`` the run's times the speed), a Rerun
-viewer or any subscriber sees the run as it went.
-
-``replay_robot``: robot I's agent (agent.main.Agent) alone on a virtual clock. At each tick the
+Robot I's agent (agent.main.Agent) alone on a virtual clock. At each tick the
 run logged (agent/inputs.py), the clock is set to the wall time the tick woke at and the agent's
 rings get exactly the messages it took then, found in the log by their names; what it sends is
-compared with what it sent in the run, byte for byte. The agent reads nothing else: its only
-wall-clock read is the tick's wake time, and its incarnation (the one random number it draws) is
-set to the recorded one. The first difference is reported with its time, key, field and both
-values.
+compared with what it sent in the run, byte for byte. The agent reads nothing else: it reads the
+wall clock once a tick (the wake time, logged) and once as it begins (set here to just before its
+first logged tick), and its random numbers, its incarnations, are set to the recorded ones. The
+first difference is reported with its time, key, field and both values.
 """
 
 from __future__ import annotations
 
 import sys
-import time
 from dataclasses import dataclass
 
 import msgspec
@@ -26,16 +21,7 @@ from dgvf.agent.inputs import name_of
 from dgvf.recorder import channels as C
 from dgvf.recorder.log import LogError, RunLog
 from dgvf.runtime import protocol as P
-from dgvf.runtime import signing
 from dgvf.runtime.clock import VirtualClock
-from dgvf.runtime.rebuild import fleet_config
-
-
-def say(text: str) -> None:
-    print(f"replay: {text}", file=sys.stderr, flush=True)
-
-
-# --- one robot --------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -61,6 +47,11 @@ class RobotReplay:
     divergence: Divergence | None = None
     problem: str | None = None  # why the replay could not go on (an input not in the log)
 
+    @property
+    def identical(self) -> bool:
+        """Every message compared was the same, there were some, and none is unaccounted for."""
+        return self.divergence is None and self.problem is None and self.unlogged == 0 and self.compared > 0
+
 
 def _fields(a, b, path: str = "") -> tuple[str, object, object] | None:
     """The first field, in the message's order, where two decoded messages differ."""
@@ -80,8 +71,7 @@ def _fields(a, b, path: str = "") -> tuple[str, object, object] | None:
 
 
 def _diff(cls: type, key: str, recorded: bytes, replayed: bytes) -> Divergence:
-    a, b = (msgspec.to_builtins(msgspec.convert(msgspec.msgpack.decode(p, type=cls), C.twin(cls),
-                                                from_attributes=True)) for p in (recorded, replayed))
+    a, b = (C.as_builtins(msgspec.msgpack.decode(p, type=cls)) for p in (recorded, replayed))
     found = _fields(a, b) or ("(encoding)", recorded.hex(), replayed.hex())
     return Divergence(a.get("t_sim", b.get("t_sim", float("nan"))), key, *found)
 
@@ -104,18 +94,25 @@ def _decoded(log: RunLog, cls: type, rec):
 
 
 @dataclass
-class _Logged:
-    """What the log holds of robot I: the messages it could take, named; its input log; what it sent."""
+class RobotRecord:
+    """What the log holds of robot I: the messages it could take, by name; its input log; what it sent."""
 
-    sources: dict[int, str]                                 # input source -> key
-    named: dict[tuple[int, int, int], bytes]                # (source, inc, seq) -> payload
-    ticks: list[P.TickInputs]
-    inc: int                                                # its (first) incarnation
-    sent: dict[str, dict[int, tuple[float, bytes]]]         # key -> identity -> (t_sim, payload)
-    command_inc: int | None                                 # its robot link's incarnation
+    sources: dict[int, str]                                  # input source -> key
+    named: dict[tuple[int, int, int], list[tuple[float, bytes]]]   # (source, inc, seq) -> [(recv, payload)]
+    ticks: list[P.TickInputs]                                # up to the first Inputs message missing
+    gaps: list[int]                                          # Inputs messages missing (their seq)
+    inc: int                                                 # its (first) incarnation
+    sent: dict[str, dict[int, tuple[float, bytes]]]          # key -> identity -> (t_sim, payload)
+    command_inc: int | None                                  # its robot link's incarnation
+
+    def payload(self, source: int, inc: int, seq: int, now: float) -> bytes | None:
+        """The message the agent took at ``now`` by this name: of several (a message that cannot be
+        named, or a plant's sensing after its restart), the one received nearest that time."""
+        found = self.named.get((source, inc, seq))
+        return None if not found else min(found, key=lambda rp: abs(rp[0] - now))[1]
 
 
-def _logged(log: RunLog, s, i: int, outputs: dict[str, type]) -> _Logged:
+def robot_record(log: RunLog, s, i: int, outputs: dict[str, type]) -> RobotRecord:
     keys = P.Keys(s.name)
     sources = {P.INPUT_ROBOT_POSE: keys.robot_pose(i), P.INPUT_SENSED: keys.robot_sensed(i),
                P.INPUT_COMMAND: keys.command, **{j: keys.coord(j) for j in s.graph.neighbours[i]}}
@@ -123,27 +120,32 @@ def _logged(log: RunLog, s, i: int, outputs: dict[str, type]) -> _Logged:
         sources[P.INPUT_LEADER] = keys.leader(s.spec.target.name)
         sources[P.INPUT_TARGET] = keys.pose(s.spec.target.name)
     source_of = {key: src for src, key in sources.items()}
-    named: dict[tuple[int, int, int], bytes] = {}
-    sent: dict[str, dict[int, tuple[float, bytes]]] = {key: {} for key in outputs}
-    incs: dict[str, int] = {}
-    ticks: list[P.TickInputs] = []
+    named: dict[tuple[int, int, int], list[tuple[float, bytes]]] = {}
+    inputs: list[P.Inputs] = []
+    outs: list[tuple[str, type, object, bytes]] = []
     for rec in log.messages():
         if rec.payload is None:
             continue
         if (src := source_of.get(rec.key)) is not None:
-            named.setdefault((src, *name_of(src, rec.payload)), rec.payload)
+            named.setdefault((src, *name_of(src, rec.payload)), []).append((rec.recv, rec.payload))
         elif rec.key == keys.inputs(i):
-            msg = _decoded(log, P.Inputs, rec)
-            if incs.setdefault(rec.key, msg.inc) == msg.inc:   # the first incarnation's (a restart
-                ticks.extend(msg.ticks)                        # resumes from a state file, not logged)
+            inputs.append(_decoded(log, P.Inputs, rec))
         elif (cls := outputs.get(rec.key)) is not None:
-            msg = _decoded(log, cls, rec)
-            if incs.setdefault(rec.key, msg.inc) == msg.inc:
-                sent[rec.key].setdefault(_identity(cls, msg), (msg.t_sim, rec.payload))
-    if not ticks:
+            outs.append((rec.key, cls, _decoded(log, cls, rec), rec.payload))
+    if not inputs:
         raise LogError(f"{log.path}: robot {i} logged no inputs (a run recorded with `dgvf run`, or agents "
                        "started with --log-inputs, has them)")
-    return _Logged(sources, named, ticks, incs[keys.inputs(i)], sent, incs.get(keys.robot_cmd(i)))
+    inc = inputs[0].inc   # the first incarnation's (a restart resumes from a state file, not logged)
+    mine = sorted((m for m in inputs if m.inc == inc), key=lambda m: m.seq)
+    gaps = sorted(set(range(mine[-1].seq + 1)) - {m.seq for m in mine})
+    usable = [t for m in mine if not gaps or m.seq < gaps[0] for t in m.ticks]
+    cmd = keys.robot_cmd(i)
+    command_inc = next((msg.inc for key, _, msg, _ in outs if key == cmd), None)
+    sent: dict[str, dict[int, tuple[float, bytes]]] = {key: {} for key in outputs}
+    for key, cls, msg, payload in outs:
+        if msg.inc == (command_inc if key == cmd else inc):
+            sent[key].setdefault(_identity(cls, msg), (msg.t_sim, payload))
+    return RobotRecord(sources, named, usable, gaps, inc, sent, command_inc)
 
 
 def replay_robot_log(log: RunLog, i: int) -> RobotReplay:
@@ -153,56 +155,51 @@ def replay_robot_log(log: RunLog, i: int) -> RobotReplay:
     s = log.scenario()
     if not 0 <= i < s.count:
         raise LogError(f"no robot {i} in {s.name} (0..{s.count - 1})")
-    external = s.spec.plant.kind == "external"
-    if external and s.spec.plant.format != "dgvf":
+    if s.spec.plant.kind == "external" and s.spec.plant.format != "dgvf":
         raise LogError(f"{log.path}: robot {i}'s pose and commands are ROS 2 messages (plant.format = "
                        f"{s.spec.plant.format!r}), which the replay cannot name; it replays plant.format = 'dgvf'")
     keys = P.Keys(s.name)
     outputs = {keys.coord(i): P.Coord, keys.state(i): P.State, keys.stats(i): P.Stats, keys.robot_cmd(i): P.Command}
-    logged = _logged(log, s, i, outputs)
-    ticks = logged.ticks
-    # the clock starts just before the first logged tick's deadline, so that the agent begins there
-    period_wall = 1.0 / s.spec.network.rate_hz / log.time_scale
-    phase = i / s.count if s.spec.network.stagger and not external else 0.0
-    first_deadline = log.epoch + (phase + ticks[0].k) * period_wall
-    clock = VirtualClock(min(ticks[0].now, first_deadline - 0.5 * period_wall))
+    record = robot_record(log, s, i, outputs)
+    ticks = record.ticks
+    if not ticks:
+        raise LogError(f"{log.path}: the recorder did not get robot {i}'s first input log message")
+    out = RobotReplay(first_tick=ticks[0].k, last_tick=ticks[0].k - 1)
+    clock = VirtualClock(min(ticks[0].now, log.epoch) - 3600.0)
     bus = Bus(clock, latency=0.0)
     agent = Agent(s, i, log.time_scale, clock=clock, loader=log.loader(), say=lambda text: None)
-    agent.inc = logged.inc   # the one random number an agent draws
-    if agent.robot is not None and logged.command_inc is not None:
-        agent.robot.io.inc = logged.command_inc
+    agent.inc = record.inc   # the random numbers an agent draws: its incarnations
+    if agent.robot is not None and record.command_inc is not None:
+        agent.robot.io.inc = record.command_inc
     agent.attach(bus.transport())
     rings = {key: bus.transport().ring(key, 1 << 16) for key in outputs}
-    config = fleet_config(log)
-    agent.begin(log.epoch, config if config is not None and config.seq > 0 else None)
-    out = RobotReplay(first_tick=ticks[0].k)
+    # just before the first logged tick's deadline, so that the agent begins there
+    clock.set(log.epoch + (agent.grid_phase() + ticks[0].k - 0.5) * agent.period_wall)
+    agent.begin(log.epoch, log.fleet_config())
     replayed: dict[str, list[bytes]] = {key: [] for key in outputs}
     for tick in ticks:
-        clock.set(tick.now)
-        for source, m_inc, seq in tick.took:
-            key = logged.sources.get(source, f"source {source}")
-            payload = logged.named.get((source, m_inc, seq))
-            if payload is None:
-                what = ("a message it could not read" if seq < 0 else
-                        f"the message {seq} of incarnation {m_inc} from {key}, which is not in the log")
-                out.problem = f"tick {tick.k}: the agent took {what}"
-                return out
-            bus.put(key, payload)
-        if agent.grid.k > tick.k:
-            out.problem = f"the agent is at tick {agent.grid.k}, the log at tick {tick.k}"
-            return out
-        agent.wake()
+        problem = _feed(record, tick, clock, bus, agent)
+        if problem is None:
+            agent.wake()
+            if agent.grid.k != tick.k + 1:
+                problem = f"the log's tick {tick.k} was the agent's tick {agent.grid.k - 1}"
+        if problem is not None:
+            out.problem = problem
+            break
         out.ticks += 1
         out.last_tick = tick.k
         for key, ring in rings.items():
             replayed[key].extend(ring.payloads())
+    if out.problem is None and record.gaps:
+        out.problem = (f"the log lacks robot {i}'s input log messages {record.gaps[:5]} (the recorder did "
+                       "not get them): replayed up to the first")
     t_last = out.last_tick * agent.period
     for key, cls in outputs.items():
         mine: dict[int, tuple[float, bytes]] = {}
         for payload in replayed[key]:
             msg = msgspec.msgpack.decode(payload, type=cls)
             mine.setdefault(_identity(cls, msg), (msg.t_sim, payload))
-        theirs = {ident: tp for ident, tp in logged.sent[key].items() if tp[0] <= t_last + 1e-9}
+        theirs = {ident: tp for ident, tp in record.sent[key].items() if tp[0] <= t_last + 1e-9}
         _compare(cls, key, theirs, mine, out)
     return out
 
@@ -212,7 +209,7 @@ def _compare(cls: type, key: str, theirs: dict, mine: dict, out: RobotReplay) ->
     difference (kept in ``out`` if it is the earliest so far)."""
     for ident in sorted(mine.keys() | theirs.keys()):
         a, b = theirs.get(ident), mine.get(ident)
-        if a is None:          # sent in the replay, not in the log: the recorder did not get it
+        if a is None:          # sent in the replay, not in the log: the recorder missed it, or a divergence
             out.unlogged += 1
             continue
         if b is None:
@@ -227,6 +224,24 @@ def _compare(cls: type, key: str, theirs: dict, mine: dict, out: RobotReplay) ->
         return
 
 
+def _feed(record: RobotRecord, tick: P.TickInputs, clock: VirtualClock, bus, agent) -> str | None:
+    """The messages tick k took, on the bus at its wake time; why not, if they cannot be."""
+    if tick.now < clock.now():
+        return f"tick {tick.k}: the log's wall time goes back ({tick.now!r} after {clock.now()!r})"
+    clock.set(tick.now)
+    for source, m_inc, seq in tick.took:
+        key = record.sources.get(source, f"source {source}")
+        payload = record.payload(source, m_inc, seq, tick.now)
+        if payload is None:
+            what = ("a message it could not read, which is not in the log" if seq < 0 else
+                    f"the message {seq} of incarnation {m_inc} from {key}, which is not in the log")
+            return f"tick {tick.k}: the agent took {what}"
+        bus.put(key, payload)
+    if agent.grid.k > tick.k:
+        return f"the agent is at tick {agent.grid.k}, the log at tick {tick.k}"
+    return None
+
+
 def replay_robot(path: str, i: int) -> int:
     try:
         r = replay_robot_log(RunLog(path), i)
@@ -234,76 +249,16 @@ def replay_robot(path: str, i: int) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     head = f"robot {i}: {r.ticks} ticks replayed (ticks {r.first_tick} to {r.last_tick}), {r.compared} messages"
-    if r.problem is not None:
-        print(f"{head} the same; stopped: {r.problem}")
-        return 1
-    if r.divergence is not None:
-        print(f"{head} the same; {r.divergence}")
-        return 1
-    unlogged = f"; {r.unlogged} more sent that the log does not hold (the recorder missed them)" if r.unlogged else ""
-    print(f"{head} compared: every one the same, byte for byte{unlogged}")
-    return 0
-
-
-# --- the whole run onto a router ---------------------------------------------------------------
-
-
-def _restamped(cls: type, payload: bytes, shift: float, speed: float, t0: float) -> bytes:
-    """The message with its wall-clock stamp moved as the replay moves time."""
-    msg = msgspec.msgpack.decode(payload, type=cls)
-    if not hasattr(msg, "t_wall"):
-        return payload
-    return P.encode(msgspec.structs.replace(msg, t_wall=t0 + shift + (msg.t_wall - t0) / speed))
-
-
-def republish(path: str, connect: list[str], speed: float = 1.0, zenoh_config: str | None = None) -> int:
-    from dgvf.runtime.net import Stop, open_session
-    from dgvf.runtime.transport import ZenohTransport
-
-    try:
-        log = RunLog(path)
-        records = list(log.messages())
-    except LogError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    if not records:
-        print(f"error: {path}: no messages", file=sys.stderr)
-        return 2
-    keys = P.Keys(log.swarm)
-    t0 = records[0].recv
-    stop = Stop()
-    session = open_session("client", connect, stop=stop, config_file=zenoh_config, announce=say)
-    try:
-        net = ZenohTransport(session)
-        start = time.time() + 0.5
-        shift = start - t0     # recorded wall time t -> now: start + (t - t0) / speed
-        epoch = None if log.epoch is None else start + (log.epoch - t0) / speed
-        reply = None if epoch is None else signing.epoch_reply(epoch, log.swarm, None)
-        queryables = [net.queryable(keys.epoch, lambda: reply)]
-        config = fleet_config(log)
-        if config is not None and epoch is not None:
-            moved = P.encode(msgspec.structs.replace(config, epoch=epoch, time_scale=config.time_scale * speed))
-            queryables.append(net.queryable(keys.config, lambda: moved))
-        say(f"{len(records)} messages of {log.swarm} from {path} at {speed:g}x"
-            + (f"; epoch {epoch!r} (a monitor: --time-scale {log.time_scale * speed:g})" if epoch else ""))
-        publishers, tokens = {}, {}
-        for rec in records:
-            if not stop.wait_until(start + (rec.recv - t0) / speed):
-                break
-            if rec.payload is None:
-                if rec.put and rec.key not in tokens:
-                    tokens[rec.key] = net.token(rec.key)
-                elif not rec.put and rec.key in tokens:
-                    tokens.pop(rec.key).undeclare()
-                continue
-            cls = C.kind_of(log.swarm, rec.key)
-            payload = rec.payload if cls is None else _restamped(cls, rec.payload, shift, speed, t0)
-            if rec.key not in publishers:
-                publishers[rec.key] = net.publisher(rec.key, reliable=True)
-            publishers[rec.key].put(payload)
-        for token in tokens.values():
-            token.undeclare()
-        say("done" if not stop.stopped else f"stopped ({stop.reason})")
+    if r.identical:
+        print(f"{head} compared: every one the same, byte for byte")
         return 0
-    finally:
-        session.close()
+    why = [str(r.divergence)] if r.divergence is not None else []
+    if r.unlogged:
+        why.append(f"{r.unlogged} messages the replay sent are not in the log (the recorder missed them, or "
+                   "the agent did not send them)")
+    if r.problem is not None:
+        why.append(f"stopped: {r.problem}")
+    if not why:
+        why.append("nothing to compare (the log holds none of what it sent)")
+    print(f"{head} the same; {'; '.join(why)}")
+    return 1

@@ -276,6 +276,8 @@ def _drive(opts: Options, plan: cp.Plan, file: Path, project: str, env: dict, de
         if result.epoch is not None and now > result.epoch + plan.duration / scale + 30.0:
             say("the monitor did not finish within 30 s of the end; stopping it")
             dk.docker("stop", "--time", "15", dep.container("monitor"))
+            if plan.mcap:
+                _wait_for_recorder(project, dep)
             return
 
 
@@ -310,7 +312,8 @@ def _apply_due(pending: list[Step], result: Result, plan: cp.Plan, down: set[str
 def _report_exits(st: dict, down: set[str], reported: set[str], result: Result, scale: float) -> None:
     """Say once about each container that exited on its own (the monitor's exit ends the run)."""
     for service, (state, code) in sorted(st.items()):
-        if state == "exited" and service not in down | reported | {"monitor", "recorder"}:
+        # the monitor's exit ends the run, and the recorder ends after it (with status 0)
+        if state == "exited" and service not in down | reported | {"monitor"} and (service, code) != ("recorder", 0):
             reported.add(service)
             t = "" if result.epoch is None else f" at sim time {(time.time() - result.epoch) * scale:.1f} s"
             result.exited_early.append(f"{service} exited with code {code}{t}")
@@ -357,7 +360,7 @@ def _finish(prepared: Prepared, plan: cp.Plan, project: str, work: Path, out: Pa
               f"coordination {r['peak_coord_error']:.3g}; {back}")
     print(f"summary: {out / 'summary.json'}")
     print(f"recording: {out / 'recording.rrd'}")
-    if plan.mcap:
-        print(f"messages: {out / 'run.mcap'} (and the ROS 2 bag {out / 'run.ros2.mcap'})")
+    if plan.mcap and (out / "run.mcap").is_file():
+        print(f"log: {out / 'run.mcap'} (and the ROS 2 bag {out / 'run.ros2.mcap'})")
     print(f"logs: {out / 'logs'}")
     return 0

@@ -118,6 +118,7 @@ class Inputs(msgspec.Struct, array_like=True, frozen=True):
     v: int
     id: int
     inc: int
+    seq: int                  # this incarnation's Inputs messages, from 0
     ticks: list[TickInputs]
 
 
