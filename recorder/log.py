@@ -75,7 +75,7 @@ class RunLog:
         """The fleet's configuration the recorder was given at the start (None: no launcher answered)."""
         facts = self.facts.get("config")
         try:
-            return None if facts is None else C.from_json_form(P.FleetConfig, facts)
+            return None if facts is None else C.from_builtins(P.FleetConfig, facts)
         except (msgspec.ValidationError, TypeError) as e:
             raise LogError(f"{self.path}: the run's fleet config in its metadata is not one ({e})") from None
 
