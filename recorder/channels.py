@@ -5,7 +5,7 @@ prefix (``dgvf/<swarm>/agent/3/coord`` -> ``/agent/3/coord``), as JSON with a JS
 names, not msgpack's arrays, so a plot of ``/agent/3/state.w[1]`` is one click in Foxglove).
 The JSON gives the msgpack payload back byte for byte (``to_wire``): floats are written to the
 shortest text that reads back the same, bytes in base64. A payload that does not decode, or
-would not come back the same (``logged`` checks every one), goes on ``/undecoded`` whole, in
+would not come back the same (``json_form`` checks every one), goes on ``/undecoded`` whole, in
 base64.
 
 Robots' poses and commands, and the target's pose, are written a second time as ROS 2 messages
