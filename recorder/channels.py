@@ -71,15 +71,6 @@ def topic_of(swarm: str, key: str) -> str:
     return "/" + key.removeprefix(f"dgvf/{swarm}/")
 
 
-def robot_of(key: str) -> int | None:
-    """The robot a key is about: i in ``.../agent/<i>/...`` or ``.../robot/<i>/...``, else None."""
-    parts = key.split("/")
-    for j, part in enumerate(parts[:-1]):
-        if part in ("agent", "robot") and parts[j + 1].isdigit():
-            return int(parts[j + 1])
-    return None
-
-
 # --- JSON twins: the wire's structs with named fields ---------------------------------------------
 
 _TWINS: dict[type, type] = {}
@@ -150,24 +141,31 @@ def json_form(cls: type, payload: bytes) -> tuple[object, bytes] | None:
     return None
 
 
+def _as_twin(msg):
+    return msgspec.convert(msg, twin(type(msg)), from_attributes=True)
+
+
+def _from_twin(cls: type, msg):
+    return msgspec.convert(msg, cls, from_attributes=True)
+
+
 def to_json(msg) -> bytes:
-    return _encoder.encode(msgspec.convert(msg, twin(type(msg)), from_attributes=True))
+    return _encoder.encode(_as_twin(msg))
 
 
 def to_wire(cls: type, data: bytes) -> bytes:
     """The msgpack payload of a JSON message: the bytes that were sent."""
-    msg = msgspec.json.decode(data, type=twin(cls))
-    return P.encode(msgspec.convert(msg, cls, from_attributes=True))
+    return P.encode(_from_twin(cls, msgspec.json.decode(data, type=twin(cls))))
 
 
 def as_builtins(msg) -> dict:
     """A wire message as a dict of its named fields (what its JSON holds)."""
-    return msgspec.to_builtins(msgspec.convert(msg, twin(type(msg)), from_attributes=True))
+    return msgspec.to_builtins(_as_twin(msg))
 
 
 def from_builtins(cls: type, obj: dict):
     """``as_builtins`` the other way."""
-    return msgspec.convert(msgspec.convert(obj, twin(cls)), cls, from_attributes=True)
+    return _from_twin(cls, msgspec.convert(obj, twin(cls)))
 
 
 def undecoded_json(key: str, payload: bytes) -> bytes:

@@ -32,6 +32,7 @@ class Recorded:
     key: str
     payload: bytes | None  # None: a liveliness change
     put: bool = True
+    kept_whole: bool = False   # on /undecoded: not decodable as its key's message, or not as dgvf writes it
 
 
 # what a reader of a damaged file may raise: the file's fault, never ours
@@ -123,7 +124,7 @@ class RunLog:
             return Recorded(recv, sent, live.key, None, live.put)
         if channel.topic == C.UNDECODED_TOPIC:
             raw = msgspec.json.decode(data, type=C.Undecoded)
-            return Recorded(recv, sent, raw.key, raw.payload)
+            return Recorded(recv, sent, raw.key, raw.payload, kept_whole=True)
         key = channel.metadata["key"]
         cls = C.kind_of(self.swarm, key)
         if cls is None:

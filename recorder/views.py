@@ -15,7 +15,7 @@ from dgvf.runtime.ros2.types import POSE_STAMPED, TWIST, Time, quaternion_from_y
 _RULE = "=" * 80
 _TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
 _VECTOR3 = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
-ROS2_SCHEMAS = {
+ROS2_SCHEMAS = {name: text.encode() for name, text in {   # ros2msg: the type and what it nests
     POSE_STAMPED.name: "\n".join([
         "std_msgs/Header header\ngeometry_msgs/Pose pose", _RULE,
         "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id", _RULE, _TIME + _RULE,
@@ -23,7 +23,7 @@ ROS2_SCHEMAS = {
         "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z", _RULE,
         "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"]),
     TWIST.name: "\n".join(["geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular", _RULE, _VECTOR3]),
-}
+}.items()}
 FRAME = "world"
 
 

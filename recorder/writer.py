@@ -14,6 +14,8 @@ from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
 
+from dgvf.runtime import protocol as P
+
 from . import channels as C
 from . import views
 
@@ -63,6 +65,15 @@ class RunWriter:
         self.messages = 0                        # off the wire
         self.undecoded = 0
         self.bytes_in = 0
+        self._keys: dict[str, tuple[type | None, str, int | None, bool]] = {}
+
+    def _key(self, key: str) -> tuple[type | None, str, int | None, bool]:
+        """A key's message, channel, robot and whether that robot is a unicycle, worked out once."""
+        if key not in self._keys:
+            i = P.Keys.robot_id(key)
+            self._keys[key] = (C.kind_of(self.swarm, key), C.topic_of(self.swarm, key), i,
+                               i is not None and 0 <= i < len(self.unicycle) and self.unicycle[i])
+        return self._keys[key]
 
     def _json_channel(self, topic: str, cls: type, key: str) -> int:
         return self.all.channel(topic, C.SCHEMA_NAMES[cls], "jsonschema", C.json_schema(cls), "json",
@@ -72,7 +83,7 @@ class RunWriter:
         """One message as it came off the network at ``recv_ns`` (UNIX ns)."""
         self.bytes_in += len(payload)
         self.messages += 1
-        cls = C.kind_of(self.swarm, key)
+        cls, topic, i, unicycle = self._key(key)
         form = C.json_form(cls, payload) if cls is not None else None
         if form is None:
             self.undecoded += 1
@@ -80,17 +91,14 @@ class RunWriter:
             self.all.writer.add_message(ch, recv_ns, C.undecoded_json(key, payload), recv_ns)
             return
         msg, data = form
-        topic = C.topic_of(self.swarm, key)
         stamp = getattr(msg, "t_wall", None)
         publish_ns = round(stamp * 1e9) if stamp is not None and 0 < stamp < 1e11 else recv_ns
         self.all.writer.add_message(self._json_channel(topic, cls, key), recv_ns, data, publish_ns)
-        i = C.robot_of(key)
-        view = views.ros_view(msg, i, i is not None and 0 <= i < len(self.unicycle) and self.unicycle[i],
-                          self.internal_plant)
+        view = views.ros_view(msg, i, unicycle, self.internal_plant)
         if view is not None:
-            schema = views.ROS2_SCHEMAS[view.type_name].encode()
             for f in (self.all, self.ros):
-                ch = f.channel(view.topic, view.type_name, "ros2msg", schema, "cdr", {"key": key})
+                ch = f.channel(view.topic, view.type_name, "ros2msg", views.ROS2_SCHEMAS[view.type_name], "cdr",
+                               {"key": key})
                 f.writer.add_message(ch, recv_ns, view.data, publish_ns)
 
     def liveliness(self, recv_ns: int, key: str, put: bool) -> None:

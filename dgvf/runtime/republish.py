@@ -24,13 +24,11 @@ def say(text: str) -> None:
     print(f"replay: {text}", file=sys.stderr, flush=True)
 
 
-def _restamped(cls: type | None, payload: bytes, shift: float, speed: float, t0: float) -> bytes:
-    """The message with its wall-clock stamp moved as the replay moves time; one the recorder
-    kept whole (malformed, or not as dgvf writes it) goes as it came."""
-    form = C.json_form(cls, payload) if cls is not None else None
-    if form is None or not hasattr(form[0], "t_wall"):
+def _restamped(cls: type, payload: bytes, shift: float, speed: float, t0: float) -> bytes:
+    """The message with its wall-clock stamp moved as the replay moves time."""
+    msg = msgspec.msgpack.decode(payload, type=cls)   # the recorder checked it decodes as dgvf writes it
+    if not hasattr(msg, "t_wall"):
         return payload
-    msg = form[0]
     return P.encode(msgspec.structs.replace(msg, t_wall=t0 + shift + (msg.t_wall - t0) / speed))
 
 
@@ -74,7 +72,9 @@ def republish(path: str, connect: list[str], speed: float = 1.0, zenoh_config: s
                 elif not rec.put and rec.key in tokens:
                     tokens.pop(rec.key).undeclare()
                 continue
-            payload = _restamped(C.kind_of(log.swarm, rec.key), rec.payload, shift, speed, t0)
+            # one the recorder kept whole (malformed, or not as dgvf writes it) goes as it came
+            payload = rec.payload if rec.kept_whole else _restamped(C.kind_of(log.swarm, rec.key), rec.payload,
+                                                                   shift, speed, t0)
             if rec.key not in publishers:
                 publishers[rec.key] = net.publisher(rec.key, reliable=True)
             publishers[rec.key].put(payload)

@@ -80,8 +80,17 @@ class Keys:
     @staticmethod
     def agent_id(key: str) -> int | None:
         """The id in ``dgvf/<swarm>/agent/<id>/...`` or ``.../alive/agent/<id>``, else None."""
-        parts = str(key).split("/")
-        for j, part in enumerate(parts[:-1]):
-            if part == "agent" and parts[j + 1].isdigit():
-                return int(parts[j + 1])
-        return None
+        return _id_after(key, ("agent",))
+
+    @staticmethod
+    def robot_id(key: str) -> int | None:
+        """The robot a key is about: the id in ``.../agent/<id>/...`` or ``.../robot/<id>/...``."""
+        return _id_after(key, ("agent", "robot"))
+
+
+def _id_after(key: str, names: tuple[str, ...]) -> int | None:
+    parts = str(key).split("/")
+    for j, part in enumerate(parts[:-1]):
+        if part in names and parts[j + 1].isdigit():
+            return int(parts[j + 1])
+    return None
